@@ -1,0 +1,260 @@
+"""The pythonfmu slave of ``CMMGBladder.fmu``: the micturition cycle behind the FMI interface.
+
+Every FMI entry point is guarded: a Python exception inside pythonfmu becomes fmi2Fatal and
+destroys the instance, so bad input is refused by logging at error status instead (the FMU's
+status shim, see fmu_build/shim, turns that into fmi2Error) and the previous valid value is
+kept. Parameters may be set one by one, so their consistency is checked when they are applied:
+at the end of initialisation and at the start of each doStep.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+
+from pythonfmu import (
+    Boolean,
+    DefaultExperiment,
+    Fmi2Causality,
+    Fmi2Slave,
+    Fmi2Variability,
+    Integer,
+    Real,
+)
+from pythonfmu.enums import Fmi2Status
+
+from cmmg_fmu import __version__
+from cmmg_fmu.fmu.interface import VARIABLES, Variable
+from cmmg_fmu.parameters import (
+    bladder_from_values,
+    inputs_from_values,
+    settings_from_values,
+)
+from cmmg_fmu.parameters import get as get_parameter_set
+from cmmg_fmu.physics.membrane import LAYER_NAMES
+from cmmg_fmu.physics.micturition import InputsError, Micturition, VoidMetrics
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_INPUT_NAMES = ("Q_in", "alpha", "P_c", "stimulus")
+_DISPLAY_TO_STATE = {  # output name -> key of VoidMetrics
+    f"last_void.{k}": k
+    for k in (
+        "volume", "residual", "duration", "Q_max", "Q_mean", "P_max", "P_fill_max",
+        "lambda_F", "lambda_V", "lambda_m_F", "lambda_m_V", "t_trigger",
+    )
+}
+
+
+class ParameterError(ValueError):
+    """Parameters that cannot describe a bladder; the message names them and their values."""
+
+
+def check_parameters(v: dict) -> None:
+    """Raise ParameterError for the first inconsistent parameter combination in ``v``."""
+    for name in ("R_0", "H_0", "k_nc", "k_act", "lambda_Rm", "k_m1", "k_m2", "rtol",
+                 *(f"k_c_{layer}" for layer in LAYER_NAMES)):
+        if not v[name] > 0.0:
+            raise ParameterError(f"{name} = {v[name]!r} must be > 0")
+    for name in ("m_smc", "m_c", "V_start", "k_nc_factor", "leak_exit_margin",
+                 *(f"r_{layer}" for layer in LAYER_NAMES)):
+        if not v[name] >= 0.0:
+            raise ParameterError(f"{name} = {v[name]!r} must be >= 0")
+    if not v["lambda_m_min"] < v["lambda_m_h"] < v["lambda_m_max"]:
+        raise ParameterError(
+            "need lambda_m_min < lambda_m_h < lambda_m_max, got "
+            f"{v['lambda_m_min']!r}, {v['lambda_m_h']!r}, {v['lambda_m_max']!r}"
+        )
+    if not 0.0 < v["Q_crit_fraction"] < 1.0:
+        raise ParameterError(f"Q_crit_fraction = {v['Q_crit_fraction']!r} must lie in (0, 1)")
+    for layer in LAYER_NAMES:
+        a, c, b = (v[f"lambda_Rc_{layer}_{q}"] for q in ("min", "mode", "max"))
+        if not (0.0 < a <= c <= b and a < b):
+            raise ParameterError(
+                f"recruitment stretches of {layer} need 0 < min <= mode <= max and min < max, "
+                f"got min={a!r}, mode={c!r}, max={b!r}"
+            )
+
+
+class CMMGBladder(Fmi2Slave):
+    """CMMG bladder (Cheng et al. 2022): spherical constrained-mixture membrane with the
+    micturition cycle of Section 2.4, inputs inflow/urethra/stimulus, outputs P, Q, V."""
+
+    author = "cmmg-fmu developers"
+    description = (
+        "CMMG urinary bladder (Cheng et al. 2022, doi:10.1016/j.jmbbm.2022.105337): "
+        "filling, reflex contraction, voiding and leakage of a spherical constrained-mixture "
+        "membrane; sham rat parameters by default"
+    )
+    license = "MIT"
+    version = __version__
+    default_experiment = DefaultExperiment(start_time=0.0, stop_time=180000.0, step_size=2.0)
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._values: dict[str, float | bool] = dict(get_parameter_set("sham").values())
+        self._applied: dict | None = None
+        self._initialized = False
+        self._cycle: Micturition | None = None
+        self._out: dict[str, float | int | bool] = {}
+        for var in VARIABLES:
+            self._register(var)
+        self._refresh_outputs()
+
+    # ----------------------------------------------------------------- registration
+    def _register(self, var: Variable) -> None:
+        kind = _TYPES[var.type]
+        causality = getattr(Fmi2Causality, var.causality)
+        variability = getattr(Fmi2Variability, var.variability)
+        if var.causality == "output":
+            getter, setter = (lambda n=var.name: self._out[n]), None
+        else:
+            getter = lambda n=var.name: self._values[n]  # noqa: E731
+            setter = lambda value, v=var: self._set(v, value)  # noqa: E731
+        self.register_variable(
+            kind(var.name, causality=causality, variability=variability,
+                 description=var.description, getter=getter, setter=setter),
+            nested=False,
+        )
+
+    def _set(self, var: Variable, value) -> None:
+        try:
+            if var.type == "Boolean":
+                value = bool(value)
+            elif var.type == "Real":
+                value = float(value)
+                if not math.isfinite(value):
+                    raise ParameterError(f"{var.name} = {value!r} is not a finite number")
+                if var.min is not None and value < var.min:
+                    raise ParameterError(f"{var.name} = {value!r} is below its minimum {var.min}")
+                if var.max is not None and value > var.max:
+                    raise ParameterError(f"{var.name} = {value!r} is above its maximum {var.max}")
+                if var.name == "alpha" and value <= 0.0:
+                    raise ParameterError(f"alpha = {value!r} Pa.s/m3 must be > 0")
+            if var.variability == "fixed" and self._initialized and value != self._values[var.name]:
+                raise ParameterError(
+                    f"{var.name} is a fixed parameter and cannot change after initialisation "
+                    f"(tried {value!r}); reset the FMU first"
+                )
+            self._values[var.name] = value
+        except (ParameterError, TypeError, ValueError) as err:
+            self._error(f"refused: {err}")
+
+    def _error(self, message: str) -> None:
+        self.log(message, Fmi2Status.error)
+
+    # ----------------------------------------------------------------- FMI life cycle
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._start_time = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self._apply()
+            self._initialized = True
+            self._refresh_outputs()
+        except (ParameterError, InputsError) as err:
+            self._error(f"cannot initialise: {err}")
+        except Exception as err:  # noqa: BLE001 - never let an exception reach pythonfmu
+            self._error(f"cannot initialise: {type(err).__name__}: {err}")
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        try:
+            if not (math.isfinite(step_size) and step_size > 0.0):
+                self._error(f"doStep refused: communication step size {step_size!r} must be > 0")
+                return True
+            if not self._initialized or self._cycle is None:
+                self._error("doStep refused: the FMU is not initialised")
+                return True
+            t = self._cycle.state.t
+            if abs(current_time - t) > 1e-9 * max(1.0, abs(t)):
+                self._error(f"doStep refused: currentCommunicationPoint {current_time!r} s does "
+                            f"not continue from the FMU's time {t!r} s")
+                return True
+            self._apply()
+            self._cycle.advance(current_time + step_size)
+            self._refresh_outputs()
+        except (ParameterError, InputsError) as err:
+            self._error(f"doStep at t = {current_time} s refused: {err}")
+        except Exception as err:  # noqa: BLE001 - a solver failure must not kill the host
+            self._error(f"doStep at t = {current_time} s failed: {type(err).__name__}: {err}")
+        return True
+
+    # ----------------------------------------------------------------- model
+    def _apply(self) -> None:
+        """Hand changed parameters and inputs to the cycle (after checking them)."""
+        if self._applied == self._values and self._cycle is not None:
+            return
+        check_parameters(self._values)
+        if self._cycle is None:
+            self._cycle = self._make_cycle(self._values)
+        else:
+            self._cycle.update(
+                bladder_from_values(self._values),
+                inputs_from_values(self._values),
+                settings_from_values(self._values),
+            )
+        self._applied = dict(self._values)
+
+    def _make_cycle(self, v: dict) -> Micturition:
+        return Micturition(
+            bladder_from_values(v), inputs_from_values(v), settings_from_values(v),
+            V_start=v["V_start"], t_start=getattr(self, "_start_time", 0.0),
+        )
+
+    def _refresh_outputs(self) -> None:
+        if self._cycle is None:
+            self._out = self._initial_outputs()
+            return
+        out = self._cycle.outputs()
+        state = self._cycle.state
+        out.update(
+            {name: state.last[key] for name, key in _DISPLAY_TO_STATE.items()},
+            phase=state.phase,
+            cycle_count=state.cycle_count,
+            can_void=self._cycle.can_void(),
+        )
+        bad = [k for k, v in out.items() if isinstance(v, float) and not math.isfinite(v)]
+        if bad:
+            self._error(f"outputs not finite at t = {state.t} s: {', '.join(bad)}; kept previous")
+            return
+        self._out = out
+
+    def _initial_outputs(self) -> dict:
+        """Outputs before initialisation: the start state computed without a cycle."""
+        v = self._values
+        bladder = bladder_from_values(v)
+        lam = bladder.stretch(v["V_start"])
+        P = bladder.passive_pressure(lam)
+        out = {
+            "P": P, "Q": 0.0, "V": v["V_start"], "R": lam * bladder.R_0, "lambda": lam,
+            "lambda_m": lam / bladder.lambda_Rm, "S": 0.0, "P_passive": P, "P_active": 0.0,
+            "V_outflow": 0.0, "V_inflow": 0.0, "phase": 0, "cycle_count": 0, "can_void": True,
+        }
+        metrics = VoidMetrics()
+        out.update({name: getattr(metrics, key) for name, key in _DISPLAY_TO_STATE.items()})
+        return out
+
+    # ----------------------------------------------------------------- FMU state
+    def _get_fmu_state(self) -> dict:
+        return copy.deepcopy({
+            "values": self._values,
+            "applied": self._applied,
+            "initialized": self._initialized,
+            "start_time": getattr(self, "_start_time", 0.0),
+            "cycle": None if self._cycle is None else self._cycle.get_state(),
+        })
+
+    def _set_fmu_state(self, state: dict) -> None:
+        try:
+            state = copy.deepcopy(state)
+            self._values = state["values"]
+            self._start_time = state["start_time"]
+            self._initialized = state["initialized"]
+            self._cycle, self._applied = None, state["applied"]
+            if state["cycle"] is not None:
+                # Rebuild with the values the saved cycle ran on; pending changes in
+                # ``values`` are applied by the next doStep, as in the original run.
+                self._cycle = self._make_cycle(self._applied)
+                self._cycle.set_state(state["cycle"])
+            self._refresh_outputs()
+        except Exception as err:  # noqa: BLE001
+            self._error(f"setFMUstate refused: the state is not one of this FMU's: {err}")
