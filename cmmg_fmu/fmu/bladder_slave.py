@@ -39,8 +39,18 @@ _INPUT_NAMES = ("Q_in", "alpha", "P_c", "stimulus")
 _DISPLAY_TO_STATE = {  # output name -> key of VoidMetrics
     f"last_void.{k}": k
     for k in (
-        "volume", "residual", "duration", "Q_max", "Q_mean", "P_max", "P_fill_max",
-        "lambda_F", "lambda_V", "lambda_m_F", "lambda_m_V", "t_trigger",
+        "volume",
+        "residual",
+        "duration",
+        "Q_max",
+        "Q_mean",
+        "P_max",
+        "P_fill_max",
+        "lambda_F",
+        "lambda_V",
+        "lambda_m_F",
+        "lambda_m_V",
+        "t_trigger",
     )
 }
 
@@ -51,12 +61,27 @@ class ParameterError(ValueError):
 
 def check_parameters(v: dict) -> None:
     """Raise ParameterError for the first inconsistent parameter combination in ``v``."""
-    for name in ("R_0", "H_0", "k_nc", "k_act", "lambda_Rm", "k_m1", "k_m2", "rtol",
-                 *(f"k_c_{layer}" for layer in LAYER_NAMES)):
+    for name in (
+        "R_0",
+        "H_0",
+        "k_nc",
+        "k_act",
+        "lambda_Rm",
+        "k_m1",
+        "k_m2",
+        "rtol",
+        *(f"k_c_{layer}" for layer in LAYER_NAMES),
+    ):
         if not v[name] > 0.0:
             raise ParameterError(f"{name} = {v[name]!r} must be > 0")
-    for name in ("m_smc", "m_c", "V_start", "k_nc_factor", "leak_exit_margin",
-                 *(f"r_{layer}" for layer in LAYER_NAMES)):
+    for name in (
+        "m_smc",
+        "m_c",
+        "V_start",
+        "k_nc_factor",
+        "leak_exit_margin",
+        *(f"r_{layer}" for layer in LAYER_NAMES),
+    ):
         if not v[name] >= 0.0:
             raise ParameterError(f"{name} = {v[name]!r} must be >= 0")
     if not v["lambda_m_min"] < v["lambda_m_h"] < v["lambda_m_max"]:
@@ -67,11 +92,13 @@ def check_parameters(v: dict) -> None:
     if not 0.0 < v["Q_crit_fraction"] < 1.0:
         raise ParameterError(f"Q_crit_fraction = {v['Q_crit_fraction']!r} must lie in (0, 1)")
     for layer in LAYER_NAMES:
-        a, c, b = (v[f"lambda_Rc_{layer}_{q}"] for q in ("min", "mode", "max"))
+        names = [f"lambda_Rc_{layer}_{q}" for q in ("min", "mode", "max")]
+        a, c, b = (v[n] for n in names)
         if not (0.0 < a <= c <= b and a < b):
+            got = ", ".join(f"{n} = {v[n]!r}" for n in names)
             raise ParameterError(
-                f"recruitment stretches of {layer} need 0 < min <= mode <= max and min < max, "
-                f"got min={a!r}, mode={c!r}, max={b!r}"
+                f"the {layer} recruitment distribution needs 0 < min <= mode <= max and "
+                f"min < max (Eq. 1); got {got}"
             )
 
 
@@ -111,8 +138,14 @@ class CMMGBladder(Fmi2Slave):
             getter = lambda n=var.name: self._values[n]  # noqa: E731
             setter = lambda value, v=var: self._set(v, value)  # noqa: E731
         self.register_variable(
-            kind(var.name, causality=causality, variability=variability,
-                 description=var.description, getter=getter, setter=setter),
+            kind(
+                var.name,
+                causality=causality,
+                variability=variability,
+                description=var.description,
+                getter=getter,
+                setter=setter,
+            ),
             nested=False,
         )
 
@@ -166,8 +199,10 @@ class CMMGBladder(Fmi2Slave):
                 return True
             t = self._cycle.state.t
             if abs(current_time - t) > 1e-9 * max(1.0, abs(t)):
-                self._error(f"doStep refused: currentCommunicationPoint {current_time!r} s does "
-                            f"not continue from the FMU's time {t!r} s")
+                self._error(
+                    f"doStep refused: currentCommunicationPoint {current_time!r} s does "
+                    f"not continue from the FMU's time {t!r} s"
+                )
                 return True
             self._apply()
             self._cycle.advance(current_time + step_size)
@@ -196,8 +231,11 @@ class CMMGBladder(Fmi2Slave):
 
     def _make_cycle(self, v: dict) -> Micturition:
         return Micturition(
-            bladder_from_values(v), inputs_from_values(v), settings_from_values(v),
-            V_start=v["V_start"], t_start=getattr(self, "_start_time", 0.0),
+            bladder_from_values(v),
+            inputs_from_values(v),
+            settings_from_values(v),
+            V_start=v["V_start"],
+            t_start=getattr(self, "_start_time", 0.0),
         )
 
     def _refresh_outputs(self) -> None:
@@ -225,9 +263,20 @@ class CMMGBladder(Fmi2Slave):
         lam = bladder.stretch(v["V_start"])
         P = bladder.passive_pressure(lam)
         out = {
-            "P": P, "Q": 0.0, "V": v["V_start"], "R": lam * bladder.R_0, "lambda": lam,
-            "lambda_m": lam / bladder.lambda_Rm, "S": 0.0, "P_passive": P, "P_active": 0.0,
-            "V_outflow": 0.0, "V_inflow": 0.0, "phase": 0, "cycle_count": 0, "can_void": True,
+            "P": P,
+            "Q": 0.0,
+            "V": v["V_start"],
+            "R": lam * bladder.R_0,
+            "lambda": lam,
+            "lambda_m": lam / bladder.lambda_Rm,
+            "S": 0.0,
+            "P_passive": P,
+            "P_active": 0.0,
+            "V_outflow": 0.0,
+            "V_inflow": 0.0,
+            "phase": 0,
+            "cycle_count": 0,
+            "can_void": True,
         }
         metrics = VoidMetrics()
         out.update({name: getattr(metrics, key) for name, key in _DISPLAY_TO_STATE.items()})
@@ -235,13 +284,15 @@ class CMMGBladder(Fmi2Slave):
 
     # ----------------------------------------------------------------- FMU state
     def _get_fmu_state(self) -> dict:
-        return copy.deepcopy({
-            "values": self._values,
-            "applied": self._applied,
-            "initialized": self._initialized,
-            "start_time": getattr(self, "_start_time", 0.0),
-            "cycle": None if self._cycle is None else self._cycle.get_state(),
-        })
+        return copy.deepcopy(
+            {
+                "values": self._values,
+                "applied": self._applied,
+                "initialized": self._initialized,
+                "start_time": getattr(self, "_start_time", 0.0),
+                "cycle": None if self._cycle is None else self._cycle.get_state(),
+            }
+        )
 
     def _set_fmu_state(self, state: dict) -> None:
         try:

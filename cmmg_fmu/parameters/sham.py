@@ -46,7 +46,8 @@ _layer_params = {}
 for _layer, _long in (("LP", "lamina propria"), ("DL", "detrusor"), ("AD", "adventitia")):
     for _q, _value in zip(("min", "mode", "max"), RECRUITMENT[_layer], strict=True):
         _layer_params[f"lambda_Rc_{_layer}_{_q}"] = Parameter(
-            _value, "1",
+            _value,
+            "1",
             f"Eq. 18 with lambda_F = {LAMBDA_F} and Table 6 deposition stretches of the {_long}",
         )
 
@@ -54,11 +55,17 @@ SHAM = ParameterSet(
     "sham",
     {
         # inputs (the FMU's input defaults)
-        "Q_in": Parameter(0.84 * ML / DAY, "m3/s",
-                          "Section 4.2: 0.84 ml/day, one void per day (Table 6 prints 0.8)"),
-        "alpha": Parameter(ALPHA_SHAM, "Pa.s/m3",
-                           "calibrated to the 12 s sham void duration (Table 2; Appendix B); "
-                           "Table 6: 19800 Pa/(ml/s)"),
+        "Q_in": Parameter(
+            0.84 * ML / DAY,
+            "m3/s",
+            "Section 4.2: 0.84 ml/day, one void per day (Table 6 prints 0.8)",
+        ),
+        "alpha": Parameter(
+            ALPHA_SHAM,
+            "Pa.s/m3",
+            "calibrated to the 12 s sham void duration (Table 2; Appendix B); "
+            "Table 6: 19800 Pa/(ml/s)",
+        ),
         "P_c": Parameter(1450.0, "Pa", "Table 6, P_c^sham"),
         "stimulus": Parameter(0.0, "1", "external stimulus input, off by default"),
         # G&R-tunable state
@@ -74,13 +81,17 @@ SHAM = ParameterSet(
         "k_c_DL": Parameter(0.79e6, "Pa", "Table 6"),
         "k_c_AD": Parameter(11.7e6, "Pa", "Table 6"),
         "r_LP": Parameter(0.20, "1", "our choice (MODEL_NOTES 5), see docs/model.md"),
-        "r_DL": Parameter(0.70, "1",
-                          "our choice: SMC volume fraction 0.70 of Eq. 27 (MODEL_NOTES 5)"),
+        "r_DL": Parameter(
+            0.70, "1", "our choice: SMC volume fraction 0.70 of Eq. 27 (MODEL_NOTES 5)"
+        ),
         "r_AD": Parameter(0.10, "1", "our choice (MODEL_NOTES 5), see docs/model.md"),
         "m_c": Parameter(1.0, "1", "Eq. 27: no collagen growth (m_c = 1)"),
-        "k_act": Parameter(5770.0, "Pa",
-                           "Table 6 (Appendix B's rule, Eq. 25 with P_act^max = 3600 Pa, gives "
-                           "5761 Pa with R_0 = 3.0 mm and 5605 Pa with 3.04 mm; docs/model.md)"),
+        "k_act": Parameter(
+            5770.0,
+            "Pa",
+            "Table 6 (Appendix B's rule, Eq. 25 with P_act^max = 3600 Pa, gives "
+            "5761 Pa with R_0 = 3.0 mm and 5605 Pa with 3.04 mm; docs/model.md)",
+        ),
         "lambda_m_min": Parameter(LAMBDA_M_MIN, "1", "Table 6"),
         "lambda_m_max": Parameter(LAMBDA_M_MAX, "1", "Table 6"),
         "lambda_m_h": Parameter(LAMBDA_M_H, "1", "Table 6"),

@@ -37,7 +37,9 @@ def _triangle_pieces(a: float, c: float, b: float) -> list[tuple[float, float, f
     return pieces
 
 
-def collagen_stress(lam: float, a: float, c: float, b: float, k_c: float, m_c: float = 1.0) -> float:
+def collagen_stress(
+    lam: float, a: float, c: float, b: float, k_c: float, m_c: float = 1.0
+) -> float:
     """Collagen fibre-ensemble stress in Pa, closed form of Eqs. 9-10 with the density of Eq. 1.
 
     A fibre recruited at x (< lam) carries k_c * lam_c (lam_c - 1), lam_c = lam / x (the Cauchy
@@ -56,13 +58,16 @@ def collagen_stress(lam: float, a: float, c: float, b: float, k_c: float, m_c: f
         if lam <= lo:
             break
         top = hi if lam > hi else lam
-        # Antiderivative of (lam^2/x^2 - lam/x)(p + q x): -p lam^2/x + (q lam^2 - p lam) ln x - q lam x
+        # Antiderivative of (lam^2/x^2 - lam/x)(p + q x):
+        #   -p lam^2/x + (q lam^2 - p lam) ln x - q lam x
         log_lam_terms += (q * lam2 - p * lam) * math.log(top / lo)
         total += -p * lam2 * (1.0 / top - 1.0 / lo) - q * lam * (top - lo)
     return m_c * k_c * (total + log_lam_terms)
 
 
-def collagen_energy(lam: float, a: float, c: float, b: float, k_c: float, m_c: float = 1.0) -> float:
+def collagen_energy(
+    lam: float, a: float, c: float, b: float, k_c: float, m_c: float = 1.0
+) -> float:
     """Strain energy of the fibre ensemble in Pa (Eq. 9), by quadrature-free closed form.
 
     Used by tests to check ``collagen_stress`` = lam * d(energy)/d(lam) independently.
@@ -74,6 +79,7 @@ def collagen_energy(lam: float, a: float, c: float, b: float, k_c: float, m_c: f
         if lam <= lo:
             break
         top = hi if lam > hi else lam
+
         # Antiderivative of 0.5 (lam/x - 1)^2 (p + q x)
         def prim(x: float, p: float = p, q: float = q) -> float:
             return 0.5 * (

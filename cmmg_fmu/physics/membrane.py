@@ -106,8 +106,12 @@ class Bladder:
         if stimulus <= 0.0 or lam <= 0.0:
             return 0.0
         sigma = active_stress(
-            lam / self.lambda_Rm, stimulus, self.m_smc, self.k_act,
-            self.lambda_m_min, self.lambda_m_max,
+            lam / self.lambda_Rm,
+            stimulus,
+            self.m_smc,
+            self.k_act,
+            self.lambda_m_min,
+            self.lambda_m_max,
         )
         return self._geometry / lam**3 * sigma
 

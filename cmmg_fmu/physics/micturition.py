@@ -9,6 +9,11 @@ dV/dt = Q_in - Q(P(V, S(t))) with scipy's solve_ivp and root-finds its events on
 output. A host that steps the cycle only *reads* segments; it never splits them, so results do
 not depend on the host's step size. Segments are rebuilt from their origin, which is all a
 saved state needs to hold, so a restored cycle continues bit-identically.
+
+Time inside an episode (trigger to end of relaxation) is local: tau = t - t_ref with t_ref the
+trigger time, so every void is integrated on the same clock whatever the absolute time, and
+successive identical voids are identical to rounding (no drift from the absolute time's
+floating-point resolution, which coarsens as a G&R run goes on for months).
 """
 
 from __future__ import annotations
@@ -99,25 +104,28 @@ class VoidMetrics:
 
 @dataclass
 class CycleState:
-    """All the state of the cycle: plain numbers, so it serialises to JSON."""
+    """All the state of the cycle: plain numbers, so it serialises to JSON.
+
+    Times named ``tau`` are local, measured from ``t_ref`` (s); ``t`` is the host's time.
+    """
 
     t: float = 0.0
+    t_ref: float = 0.0  # the trigger time within an episode, else a recent origin time
     phase: int = FILLING
     armed: bool = True  # a trigger at lambda_m >= lambda_m_h starts a contraction
     cycle_count: int = 0
     failed_contractions: int = 0
     # origin of the current segment
-    t0: float = 0.0
+    tau0: float = 0.0
     V0: float = 0.0
     V_out0: float = 0.0  # cumulative outflow, m3
     V_in0: float = 0.0  # cumulative inflow, m3
-    # the current contraction/void episode
-    t_trigger: float = math.nan
-    t_flow_start: float = math.nan
+    # the current contraction/void episode (local times)
+    tau_flow_start: float = math.nan
     peak_found: bool = False
-    t_crit: float = math.nan
+    tau_crit: float = math.nan
     S_crit: float = 0.0
-    t_relax_end: float = math.nan
+    tau_relax_end: float = math.nan
     V_out_trigger: float = 0.0
     Q_max: float = 0.0
     P_max: float = 0.0
@@ -134,13 +142,13 @@ class CycleState:
 
 
 class _Segment:
-    """A piece of trajectory from an origin; ``eval(t)`` gives (V, V_out)."""
+    """A piece of trajectory from local time ``tau0``; ``eval(tau)`` gives (V, V_out)."""
 
-    def __init__(self, t0: float, t_stop: float, event: str | None, evaluate):
-        self.t0, self.t_stop, self.event, self._evaluate = t0, t_stop, event, evaluate
+    def __init__(self, tau0: float, tau_stop: float, event: str | None, evaluate):
+        self.tau0, self.tau_stop, self.event, self._evaluate = tau0, tau_stop, event, evaluate
 
-    def eval(self, t: float) -> tuple[float, float]:
-        return self._evaluate(min(max(t, self.t0), self.t_stop))
+    def eval(self, tau: float) -> tuple[float, float]:
+        return self._evaluate(min(max(tau, self.tau0), self.tau_stop))
 
 
 class Micturition:
@@ -158,22 +166,23 @@ class Micturition:
         self.bladder, self.inputs = bladder, inputs
         self.settings = settings or CycleSettings()
         V = bladder.V_0 if V_start is None else V_start
-        self.state = CycleState(t=t_start, t0=t_start, V0=V)
+        self.state = CycleState(t=t_start, t_ref=t_start, V0=V)
         self._segment: _Segment | None = None
         self._dispatch()
 
     # ----------------------------------------------------------------- public interface
     def advance(self, t_end: float) -> None:
         """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
+        s = self.state
         for _ in range(MAX_TRANSITIONS):
             seg = self._current()
-            if seg.t_stop > t_end:
-                self.state.t = t_end
+            if s.t_ref + seg.tau_stop > t_end:
+                s.t = t_end
                 return
-            self.state.t = seg.t_stop
+            s.t = s.t_ref + seg.tau_stop
             self._transition(seg)
         raise IntegrationError(
-            f"more than {MAX_TRANSITIONS} events before t = {t_end} s (phase {self.state.phase})"
+            f"more than {MAX_TRANSITIONS} events before t = {t_end} s (phase {s.phase})"
         )
 
     def update(
@@ -188,22 +197,19 @@ class Micturition:
         new = (bladder or self.bladder, inputs or self.inputs, settings or self.settings)
         if new == (self.bladder, self.inputs, self.settings):
             return
-        self._reorigin()
+        self._set_origin(self.state.t - self.state.t_ref)
         self.bladder, self.inputs, self.settings = new
-        self._segment = None
         self._dispatch()
 
     def volumes(self) -> tuple[float, float, float]:
         """(V, cumulative outflow, cumulative inflow) in m3 at the current time."""
-        V, V_out = self._current().eval(self.state.t)
-        s = self.state
-        return V, V_out, s.V_in0 + self.inputs.Q_in * (s.t - s.t0)
+        return self._volumes(self.state.t - self.state.t_ref)
 
     def outputs(self) -> dict[str, float]:
         """Observable quantities at the current time (SI units)."""
         V, V_out, V_in = self.volumes()
         lam = self.bladder.stretch(V)
-        S = self.stimulus(self.state.t)
+        S = self._stimulus(self.state.t - self.state.t_ref)
         P_pass = self.bladder.passive_pressure(lam)
         P_act = self.bladder.active_pressure(lam, S)
         P = P_pass + P_act
@@ -240,28 +246,27 @@ class Micturition:
         self._segment = None
 
     # ----------------------------------------------------------------- stimulus and flow
-    def stimulus(self, t: float) -> float:
-        """Stimulus S in effect at time t (Eq. 12 or the external input)."""
+    def _stimulus(self, tau: float) -> float:
+        """Stimulus S at local time tau (Eq. 12, or the external input)."""
         s = self.state
         if self.settings.external_stimulus:
             return self.inputs.stimulus
         if s.phase in (FILLING, LEAKING):
             return 0.0
-        if not math.isnan(s.t_crit) and t >= s.t_crit:
-            return stimulus_decay(t - s.t_crit, s.S_crit, self.settings.k_m2)
-        return stimulus_ramp(t - s.t_trigger, self.settings.k_m1)
+        if tau >= s.tau_crit:  # False while tau_crit is nan
+            return stimulus_decay(tau - s.tau_crit, s.S_crit, self.settings.k_m2)
+        return stimulus_ramp(tau, self.settings.k_m1)
 
-    def _stimulus_rate(self, t: float) -> float:
+    def _stimulus_rate(self, tau: float) -> float:
         s, st = self.state, self.settings
         if st.external_stimulus or s.phase in (FILLING, LEAKING):
             return 0.0
-        if not math.isnan(s.t_crit) and t >= s.t_crit:
-            tau = t - s.t_crit
-            if tau <= 0.0:
+        if tau >= s.tau_crit:
+            x = tau - s.tau_crit
+            if x <= 0.0:
                 return 0.0
-            y = (tau / st.k_m2) ** 4
-            return -s.S_crit * (4.0 * y / tau) / (1.0 + y) ** 2
-        tau = t - s.t_trigger
+            y = (x / st.k_m2) ** 4
+            return -s.S_crit * (4.0 * y / x) / (1.0 + y) ** 2
         if tau <= 0.0:
             return 0.0
         x = (tau / st.k_m1) ** 4
@@ -270,38 +275,64 @@ class Micturition:
     def _flow(self, P: float) -> float:
         return (P - self.inputs.P_c) / self.inputs.alpha if P > self.inputs.P_c else 0.0
 
+    def _pressure(self, tau: float, V: float) -> float:
+        return self.bladder.pressure(self.bladder.stretch(V), self._stimulus(tau))
+
+    def _pressure_rate(self, tau: float, V: float) -> float:
+        """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak."""
+        b = self.bladder
+        lam = b.stretch(V)
+        S = self._stimulus(tau)
+        h = 1e-6 * lam
+        dP_dlam = (b.pressure(lam + h, S) - b.pressure(lam - h, S)) / (2.0 * h)
+        dV_dt = self.inputs.Q_in - self._flow(b.pressure(lam, S))
+        dS_dt = self._stimulus_rate(tau)
+        return dP_dlam * lam / (3.0 * V) * dV_dt + b.active_pressure(lam, 1.0) * dS_dt
+
     # ----------------------------------------------------------------- segments
     def _current(self) -> _Segment:
         if self._segment is None:
             self._segment = self._build()
         return self._segment
 
-    def _reorigin(self) -> None:
-        """Make the current time the origin of a new segment (before a change of inputs)."""
-        V, V_out, V_in = self.volumes()
+    def _volumes(self, tau: float) -> tuple[float, float, float]:
         s = self.state
-        s.t0, s.V0, s.V_out0, s.V_in0 = s.t, V, V_out, V_in
+        V, V_out = self._current().eval(tau)
+        return V, V_out, s.V_in0 + self.inputs.Q_in * (tau - s.tau0)
+
+    def _set_origin(self, tau: float) -> None:
+        """Start a new segment at local time tau from the current segment's state there."""
+        s = self.state
+        V, V_out, V_in = self._volumes(tau)
+        s.tau0, s.V0, s.V_out0, s.V_in0 = tau, V, V_out, V_in
+        self._segment = None
+        if s.phase in (FILLING, LEAKING) or self.settings.external_stimulus:
+            self._rebase()
+
+    def _rebase(self) -> None:
+        """Move t_ref to the origin (outside episodes the dynamics do not depend on time)."""
+        s = self.state
+        s.t_ref, s.tau0 = s.t_ref + s.tau0, 0.0
 
     def _build(self) -> _Segment:
-        s = self.state
-        if s.phase == FILLING and not self.settings.external_stimulus:
+        if self.state.phase == FILLING and not self.settings.external_stimulus:
             return self._filling_segment()
         return self._ode_segment()
 
     def _filling_segment(self) -> _Segment:
         s, b, q = self.state, self.bladder, self.inputs.Q_in
-        V0, V_out0, t0 = s.V0, s.V_out0, s.t0
-        t_stop, event = math.inf, None
+        V0, V_out0, tau0 = s.V0, s.V_out0, s.tau0
+        tau_stop, event = math.inf, None
         if q > 0.0:
             candidates = []
             if s.armed:
-                candidates.append((t0 + max(b.trigger_volume() - V0, 0.0) / q, "trigger"))
+                candidates.append((tau0 + max(b.trigger_volume() - V0, 0.0) / q, "trigger"))
             V_leak = self._leak_onset_volume(V0)
             if V_leak is not None:
-                candidates.append((t0 + max(V_leak - V0, 0.0) / q, "leak_start"))
+                candidates.append((tau0 + max(V_leak - V0, 0.0) / q, "leak_start"))
             if candidates:
-                t_stop, event = min(candidates)
-        return _Segment(t0, t_stop, event, lambda t: (V0 + q * (t - t0), V_out0))
+                tau_stop, event = min(candidates)
+        return _Segment(tau0, tau_stop, event, lambda tau: (V0 + q * (tau - tau0), V_out0))
 
     def _leak_onset_volume(self, V: float) -> float | None:
         """First volume >= V at which the passive pressure reaches P_c, or None."""
@@ -318,117 +349,125 @@ class Micturition:
             lo = hi
         return None
 
-    def _ode_segment(self) -> _Segment:
+    def _events(self) -> list:
+        """Terminal event functions of the current phase, each with a ``name`` attribute."""
         s, st, b = self.state, self.settings, self.bladder
-        scale = b.V_0
-        q_in, P_c, alpha = self.inputs.Q_in, self.inputs.P_c, self.inputs.alpha
-        t0 = s.t0
-
-        def pressure(t: float, V: float) -> float:
-            return b.pressure(b.stretch(V), self.stimulus(t))
-
-        def rhs(t, y):
-            Q = self._flow(pressure(t, y[0] * scale))
-            return [(q_in - Q) / scale, Q / scale]
-
-        def dP_dt(t, y):
-            return self._pressure_rate(t, y[0] * scale)
-
-        events, names = [], []
+        scale, P_c = b.V_0, self.inputs.P_c
+        events = []
 
         def add(name, fun, direction):
-            fun.terminal, fun.direction = True, direction
+            fun.terminal, fun.direction, fun.name = True, direction, name
             events.append(fun)
-            names.append(name)
 
-        t_stop, horizon_event = self._horizon()
+        def excess(tau, y):
+            return self._pressure(tau, y[0] * scale) - P_c
+
         if st.external_stimulus:
-            add("flow_start", lambda t, y: pressure(t, y[0] * scale) - P_c, 1)
-            add("flow_stop", lambda t, y: pressure(t, y[0] * scale) - P_c, -1)
+            add("flow_start", excess, 1)
+            add("flow_stop", lambda tau, y: excess(tau, y), -1)
         elif s.phase == CONTRACTION:
-            add("flow_start", lambda t, y: pressure(t, y[0] * scale) - P_c, 1)
+            add("flow_start", excess, 1)
         elif s.phase == VOIDING:
-            add("flow_stop", lambda t, y: pressure(t, y[0] * scale) - P_c, -1)
+            add("flow_stop", excess, -1)
             if not s.peak_found:
-                add("peak", dP_dt, -1)
-            elif math.isnan(s.t_crit):
+                add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale), -1)
+            elif math.isnan(s.tau_crit):
                 q_crit = st.Q_crit_fraction * s.Q_max
-                add("q_crit", lambda t, y: self._flow(pressure(t, y[0] * scale)) - q_crit, -1)
+                add("q_crit", lambda tau, y: self._flow(excess(tau, y) + P_c) - q_crit, -1)
         elif s.phase == LEAKING:
-            add("leak_stop", lambda t, y: b.passive_pressure(b.stretch(y[0] * scale)) - P_c, -1)
+            add("leak_stop", lambda tau, y: b.passive_pressure(b.stretch(y[0] * scale)) - P_c, -1)
             if s.armed:
                 V_trig = b.trigger_volume()
-                add("trigger", lambda t, y: y[0] * scale - V_trig, 1)
+                add("trigger", lambda tau, y: y[0] * scale - V_trig, 1)
+        return events
 
-        y0 = [s.V0 / scale, s.V_out0 / scale]
-        if t_stop <= t0:
-            return _Segment(t0, t0, horizon_event, lambda t: (s.V0, s.V_out0))
-        method = "LSODA" if s.phase == LEAKING else "RK45"
+    def _ode_segment(self) -> _Segment:
+        s, st = self.state, self.settings
+        scale, q_in, tau0, V_out0 = self.bladder.V_0, self.inputs.Q_in, s.tau0, s.V_out0
+
+        def rhs(tau, y):
+            Q = self._flow(self._pressure(tau, y[0] * scale))
+            return [(q_in - Q) / scale, Q / scale]
+
+        tau_stop, event = self._horizon()
+        if tau_stop <= tau0:
+            V0 = s.V0
+            return _Segment(tau0, tau0, event, lambda tau: (V0, V_out0))
+        events = self._events()
         sol = solve_ivp(
-            rhs, (t0, t_stop), y0, method=method, events=events or None, dense_output=True,
-            rtol=st.rtol, atol=st.rtol * 1e-3,
+            rhs,
+            (tau0, tau_stop),
+            # outflow counted from the origin: its running total must not steer the step size
+            [s.V0 / scale, 0.0],
+            method="LSODA" if s.phase == LEAKING else "RK45",
+            events=events or None,
+            dense_output=True,
+            rtol=st.rtol,
+            atol=st.rtol * 1e-3,
         )
         if sol.status < 0:
-            raise IntegrationError(f"solve_ivp failed in phase {s.phase} at t = {t0} s: "
-                                   f"{sol.message}")
-        event = horizon_event
+            raise IntegrationError(
+                f"solve_ivp failed in phase {s.phase} at t = {s.t_ref + tau0} s: {sol.message}"
+            )
         if sol.status == 1:
-            for name, times in zip(names, sol.t_events, strict=True):
-                if len(times):
-                    t_stop, event = float(times[0]), name
-                    break
+            hits = [
+                (float(ts[0]), e.name)
+                for ts, e in zip(sol.t_events, events, strict=True)
+                if len(ts)
+            ]
+            tau_stop, event = min(hits)
         dense = sol.sol
 
-        def evaluate(t: float) -> tuple[float, float]:
-            y = dense(t)
-            return max(float(y[0]) * scale, 0.0), float(y[1]) * scale
+        def evaluate(tau: float) -> tuple[float, float]:
+            y = dense(tau)
+            return max(float(y[0]) * scale, 0.0), V_out0 + float(y[1]) * scale
 
-        return _Segment(t0, t_stop, event, evaluate)
+        return _Segment(tau0, tau_stop, event, evaluate)
 
     def _horizon(self) -> tuple[float, str]:
+        """Local end time and event name of a segment that meets no other event."""
         s, st = self.state, self.settings
         if st.external_stimulus:
-            return s.t0 + HORIZON["external"], "horizon"
+            return s.tau0 + HORIZON["external"], "horizon"
         if s.phase == CONTRACTION:
-            t_fail = s.t_trigger + st.k_m1 * (1.0 / (1.0 - S_FULL) - 1.0) ** 0.25
-            return max(t_fail, s.t0), "failed"
+            return st.k_m1 * (1.0 / (1.0 - S_FULL) - 1.0) ** 0.25, "failed"
         if s.phase == RELAXATION:
-            return max(s.t_relax_end, s.t0), "relaxed"
-        return s.t0 + HORIZON[s.phase], "horizon"
+            return s.tau_relax_end, "relaxed"
+        return s.tau0 + HORIZON[s.phase], "horizon"
 
     # ----------------------------------------------------------------- transitions
     def _transition(self, seg: _Segment) -> None:
-        """Apply the event that ends ``seg`` at ``self.state.t`` and start the next segment."""
+        """Apply the event that ends ``seg`` and start the next segment."""
+        tau = seg.tau_stop
+        self._set_origin(tau)
+        if seg.event == "trigger":
+            self._start_contraction()
+        else:
+            self._apply_event(seg.event, tau)
+        self._dispatch()
+
+    def _apply_event(self, event: str | None, tau: float) -> None:
         s = self.state
-        V, V_out = seg.eval(s.t)
-        V_in = s.V_in0 + self.inputs.Q_in * (s.t - s.t0)
-        s.t0, s.V0, s.V_out0, s.V_in0 = s.t, V, V_out, V_in
-        self._segment = None
-        event = seg.event
-        if event == "trigger":
-            self._start_contraction(V)
-        elif event == "leak_start":
+        if event == "leak_start":
             s.phase = LEAKING
-        elif event == "leak_stop":
+        elif event == "leak_stop" or event == "relaxed":
             s.phase = FILLING
+            self._rebase()
         elif event == "flow_start":
-            self._start_flow()
+            self._start_flow(tau)
         elif event == "peak":
-            self._record_peak(V)
+            self._record_peak(tau)
         elif event == "q_crit":
-            s.t_crit, s.S_crit = s.t, self.stimulus(s.t)
+            s.tau_crit, s.S_crit = tau, self._stimulus(tau)
         elif event == "flow_stop":
-            self._end_void(V, V_out)
+            self._end_void(tau)
         elif event == "failed":
             s.failed_contractions += 1
             s.armed = False
-            self._start_relaxation()
-        elif event == "relaxed":
-            s.phase = FILLING
-        self._dispatch()
+            self._start_relaxation(tau)
 
     def _dispatch(self) -> None:
-        """Apply the conditions that hold at a segment's origin (no event fires at t0)."""
+        """Apply the conditions that hold at a segment's origin (no event fires at tau0)."""
         s, b = self.state, self.bladder
         if self.settings.external_stimulus:
             s.phase = self._external_phase()
@@ -438,70 +477,58 @@ class Micturition:
                 s.armed = True
             lam = b.stretch(s.V0)
             if s.armed and lam >= b.lambda_Rm * b.lambda_m_h:
-                self._start_contraction(s.V0)
+                self._start_contraction()
             elif s.phase == FILLING and b.passive_pressure(lam) > self.inputs.P_c:
                 s.phase = LEAKING
-        if s.phase == CONTRACTION and self._pressure_now(s.V0) > self.inputs.P_c:
-            self._start_flow()
-        if s.phase == VOIDING and not s.peak_found and self._pressure_rate(s.t, s.V0) <= 0.0:
-            self._record_peak(s.V0)
+        if s.phase == CONTRACTION and self._pressure(s.tau0, s.V0) > self.inputs.P_c:
+            self._start_flow(s.tau0)
+        if s.phase == VOIDING and not s.peak_found and self._pressure_rate(s.tau0, s.V0) <= 0.0:
+            self._record_peak(s.tau0)
 
     def _external_phase(self) -> int:
         s, inputs = self.state, self.inputs
-        flowing = self._pressure_now(s.V0) > inputs.P_c
+        flowing = self._pressure(s.tau0, s.V0) > inputs.P_c
         if inputs.stimulus > 0.0:
             return VOIDING if flowing else CONTRACTION
         return LEAKING if flowing else FILLING
 
-    def _pressure_now(self, V: float) -> float:
-        return self.bladder.pressure(self.bladder.stretch(V), self.stimulus(self.state.t))
-
-    def _pressure_rate(self, t: float, V: float) -> float:
-        """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak."""
-        b = self.bladder
-        lam = b.stretch(V)
-        S = self.stimulus(t)
-        h = 1e-6 * lam
-        dP_dlam = (b.pressure(lam + h, S) - b.pressure(lam - h, S)) / (2.0 * h)
-        dV_dt = self.inputs.Q_in - self._flow(b.pressure(lam, S))
-        dS_dt = self._stimulus_rate(t)
-        return dP_dlam * lam / (3.0 * V) * dV_dt + b.active_pressure(lam, 1.0) * dS_dt
-
-    def _start_contraction(self, V: float) -> None:
+    def _start_contraction(self) -> None:
+        """A new episode: local time restarts at the trigger."""
         s, b = self.state, self.bladder
-        lam = b.stretch(V)
+        self._rebase()
+        lam = b.stretch(s.V0)
         s.phase = CONTRACTION
-        s.t_trigger, s.t_flow_start, s.t_crit, s.S_crit = s.t, math.nan, math.nan, 0.0
+        s.tau_flow_start, s.tau_crit, s.S_crit = math.nan, math.nan, 0.0
         s.peak_found, s.Q_max, s.V_out_trigger = False, 0.0, s.V_out0
         s.P_max = b.passive_pressure(lam)
         s.onset = {
             "P_fill_max": s.P_max,
             "lambda_F": lam,
             "lambda_m_F": lam / b.lambda_Rm,
-            "t_trigger": s.t,
+            "t_trigger": s.t_ref,
         }
 
-    def _start_flow(self) -> None:
+    def _start_flow(self, tau: float) -> None:
         s = self.state
         s.phase = VOIDING
-        s.t_flow_start = s.t
+        s.tau_flow_start = tau
 
-    def _record_peak(self, V: float) -> None:
+    def _record_peak(self, tau: float) -> None:
         s = self.state
-        P = self._pressure_now(V)
+        P = self._pressure(tau, s.V0)
         s.peak_found = True
         s.P_max = max(s.P_max, P)
         s.Q_max = max(s.Q_max, self._flow(P))
 
-    def _end_void(self, V: float, V_out: float) -> None:
+    def _end_void(self, tau: float) -> None:
         s, b = self.state, self.bladder
-        lam = b.stretch(V)
-        volume = V_out - s.V_out_trigger
-        duration = s.t - s.t_flow_start
+        lam = b.stretch(s.V0)
+        volume = s.V_out0 - s.V_out_trigger
+        duration = tau - s.tau_flow_start
         s.last = asdict(
             VoidMetrics(
                 volume=volume,
-                residual=V,
+                residual=s.V0,
                 duration=duration,
                 Q_max=s.Q_max,
                 Q_mean=volume / duration if duration > 0.0 else 0.0,
@@ -513,12 +540,12 @@ class Micturition:
         )
         s.cycle_count += 1
         s.armed = True
-        self._start_relaxation()
+        self._start_relaxation(tau)
 
-    def _start_relaxation(self) -> None:
+    def _start_relaxation(self, tau: float) -> None:
         s, st = self.state, self.settings
-        if math.isnan(s.t_crit):
-            s.S_crit = self.stimulus(s.t)
-            s.t_crit = s.t
+        if math.isnan(s.tau_crit):
+            s.S_crit = self._stimulus(tau)
+            s.tau_crit = tau
         s.phase = RELAXATION
-        s.t_relax_end = s.t_crit + st.k_m2 * max(s.S_crit / S_OFF - 1.0, 0.0) ** 0.25
+        s.tau_relax_end = s.tau_crit + st.k_m2 * max(s.S_crit / S_OFF - 1.0, 0.0) ** 0.25

@@ -1,0 +1,218 @@
+"""Build ``CMMGBladder.fmu``: pythonfmu's FMU, post-processed into a conforming FMI 2.0 FMU.
+
+pythonfmu 0.7 alone ships an FMU that can never return fmi2Error and whose modelDescription
+lacks units, ranges and the model structure. The build therefore
+  1. stages the slave script under a unique module name (pythonfmu issue #228: two FMUs whose
+     slave modules share a file name clash in one process) next to the package subset it
+     imports, and lets pythonfmu build from there;
+  2. replaces the modelDescription with one written from the interface table;
+  3. renames pythonfmu's binary to ``<id>_pythonfmu.so`` and puts the status shim
+     (``shim/fmi2_status_shim.c``, compiled here) in its place as ``<id>.so``;
+  4. drops every platform but the one whose shim was compiled;
+and writes the result atomically.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+
+from pythonfmu.builder import FmuBuilder
+
+import cmmg_fmu
+
+from .model_description import rewrite_model_description
+
+log = logging.getLogger(__name__)
+
+SHIM_SOURCE = Path(__file__).parent / "shim" / "fmi2_status_shim.c"
+PACKAGE_DIR = Path(cmmg_fmu.__file__).parent
+#: What of ``cmmg_fmu`` the slave imports; the rest (master, CLI) stays out of the FMU.
+PACKAGE_SUBSET = ("__init__.py", "physics", "parameters", "fmu")
+PLATFORM = "linux64"  # the only platform the shim is written for (dlfcn, ELF)
+
+
+class BuildError(RuntimeError):
+    """The FMU cannot be built; the message says what is missing or wrong."""
+
+
+def find_compiler() -> str:
+    """Path of the C compiler: $CC if set, else cc, else gcc."""
+    wanted = os.environ.get("CC")
+    candidates = [wanted] if wanted else ["cc", "gcc"]
+    for name in candidates:
+        path = shutil.which(name)
+        if path:
+            return path
+    source = " (from $CC)" if wanted else ""
+    raise BuildError(
+        f"no C compiler found (looked for {' and '.join(candidates)}{source}): the FMU needs "
+        "its status shim compiled so that it can return fmi2Error, and is not built without "
+        "it; install one, e.g. `apt-get install gcc`"
+    )
+
+
+def _check_platform() -> None:
+    machine = platform.machine().lower()
+    if not (sys.platform.startswith("linux") and machine in ("x86_64", "amd64")):
+        raise BuildError(
+            f"the status shim is built for {PLATFORM} (Linux x86_64) only, not for "
+            f"{sys.platform}/{machine}"
+        )
+
+
+def _slave_script(slave: str) -> Path:
+    """A slave name (``bladder`` -> cmmg_fmu/fmu/bladder_slave.py) or a path to a script."""
+    if slave.endswith(".py"):
+        script = Path(slave)
+    else:
+        script = PACKAGE_DIR / "fmu" / f"{slave}_slave.py"
+    if not script.is_file():
+        raise BuildError(f"slave script {script} does not exist")
+    return script
+
+
+def _stage(script: Path, stage: Path) -> Path:
+    """Copy the slave (under its unique module name) and the package subset into ``stage``."""
+    staged = stage / f"cmmg_{script.stem}.py"
+    shutil.copy2(script, staged)
+    package = stage / PACKAGE_DIR.name
+    package.mkdir()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    for item in PACKAGE_SUBSET:
+        source = PACKAGE_DIR / item
+        if source.is_dir():
+            shutil.copytree(source, package / item, ignore=ignore)
+        elif source.is_file():
+            shutil.copy2(source, package / item)
+        else:
+            raise BuildError(f"{source} is missing; the slave needs it inside the FMU")
+    return staged
+
+
+@contextlib.contextmanager
+def _import_state_restored(stage: Path) -> Iterator[None]:
+    """Undo pythonfmu's import side effects on this process.
+
+    build_FMU leaves the staging directory on sys.path and the slave module in sys.modules;
+    both would point at a deleted directory and shadow the FMU's own copy of the module when
+    the FMU is later loaded into this same process.
+    """
+    path = list(sys.path)
+    modules = set(sys.modules)
+    try:
+        yield
+    finally:
+        sys.path[:] = path
+        for name in set(sys.modules) - modules:
+            origin = getattr(sys.modules[name], "__file__", None) or ""
+            if origin.startswith(str(stage)):
+                del sys.modules[name]
+
+
+def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
+    if not identifier.isidentifier() or not all(c.isalnum() or c in "-" for c in guid):
+        raise BuildError(f"unexpected modelIdentifier {identifier!r} or GUID {guid!r}")
+    command = [
+        compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
+        "-Wall", "-Wextra",
+        f'-DSHIM_INNER_LIBRARY="{identifier}_pythonfmu.so"', f'-DSHIM_GUID="{guid}"',
+        "-o", str(out), str(SHIM_SOURCE), "-ldl",
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, check=False)
+    if result.returncode != 0:
+        raise BuildError(f"compiling the status shim failed:\n{' '.join(command)}\n"
+                         f"{result.stderr}")
+    if result.stderr.strip():
+        log.warning("status shim compiler output:\n%s", result.stderr.strip())
+
+
+def _post_process(raw: Path, target: Path, compiler: str, work: Path) -> None:
+    """Write ``target`` from pythonfmu's FMU ``raw`` with the shim and the new description."""
+    with zipfile.ZipFile(raw) as source:
+        description = source.read("modelDescription.xml")
+        root = ET.fromstring(description)
+        co_simulation = root.find("CoSimulation")
+        identifier = co_simulation.get("modelIdentifier", "") if co_simulation is not None else ""
+        guid = root.get("guid", "")
+        binary = f"binaries/{PLATFORM}/{identifier}.so"
+        inner = f"binaries/{PLATFORM}/{identifier}_pythonfmu.so"
+        if binary not in source.namelist():
+            raise BuildError(f"pythonfmu's FMU has no {binary}")
+        shim = work / f"{identifier}.so"
+        _compile_shim(compiler, identifier, guid, shim)
+        new_description = rewrite_model_description(description)
+
+        with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as out:
+            out.writestr("modelDescription.xml", new_description)
+            dropped = []
+            for info in source.infolist():
+                if info.filename == "modelDescription.xml" or info.is_dir():
+                    continue
+                if info.filename.startswith("binaries/") and not info.filename.startswith(
+                    f"binaries/{PLATFORM}/"
+                ):
+                    dropped.append(info.filename)
+                    continue
+                data = source.read(info)
+                if info.filename == binary:
+                    info = _renamed(info, inner)
+                out.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
+            out.write(shim, binary)
+    if dropped:
+        log.info("shipping %s only (the shim is compiled for it); dropped %s",
+                 PLATFORM, ", ".join(dropped))
+
+
+def _renamed(info: zipfile.ZipInfo, name: str) -> zipfile.ZipInfo:
+    # A copy keeps the file mode and date of pythonfmu's entry.
+    renamed = zipfile.ZipInfo(name, date_time=info.date_time)
+    renamed.external_attr = info.external_attr
+    return renamed
+
+
+def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
+    """Build the FMU of ``slave`` into ``out_dir`` and return its path.
+
+    ``slave`` names a script ``cmmg_fmu/fmu/<slave>_slave.py`` or is a path to a slave
+    script; inside the FMU it becomes the module ``cmmg_<script stem>``. The FMU is named after
+    the slave class (``CMMGBladder.fmu``). Raises BuildError (no compiler, wrong platform,
+    missing files) or ModelDescriptionError (slave and interface table disagree).
+    """
+    _check_platform()
+    compiler = find_compiler()  # before any work: no compiler, no FMU
+    script = _slave_script(slave)
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    with tempfile.TemporaryDirectory(prefix="cmmg_fmu_build_") as tmp:
+        work = Path(tmp)
+        stage = work / "stage"
+        stage.mkdir()
+        staged = _stage(script, stage)
+        with _import_state_restored(stage):
+            raw = Path(FmuBuilder.build_FMU(staged, dest=work / "raw",
+                                            project_files=[stage / PACKAGE_DIR.name]))
+        final = out_dir / raw.name
+        # Same directory as the result, so that os.replace is an atomic rename.
+        fd, partial = tempfile.mkstemp(prefix=f".{raw.name}.", suffix=".partial", dir=out_dir)
+        os.close(fd)
+        os.chmod(partial, 0o644)  # mkstemp's 0600 would make the FMU private to its builder
+        try:
+            _post_process(raw, Path(partial), compiler, work)
+            os.replace(partial, final)
+        except BaseException:
+            Path(partial).unlink(missing_ok=True)
+            raise
+    print(f"built {final}")
+    return final

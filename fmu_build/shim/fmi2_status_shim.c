@@ -1,0 +1,971 @@
+/*
+ * FMI 2.0 co-simulation status shim for pythonfmu FMUs.
+ *
+ * pythonfmu's binary returns fmi2OK for every call whose Python method did not raise, so a
+ * slave that refuses bad input (by logging an error instead of raising, because an exception
+ * is fatal and corrupts pythonfmu's instance) can never make the host see fmi2Error. This
+ * library sits in front of pythonfmu's binary, which the builder ships beside it as
+ * SHIM_INNER_LIBRARY. It hands the inner library its own logger, remembers the highest status
+ * logged during each call and returns max(inner status, logged status). It also enforces the
+ * FMI 2.0 error state: after fmi2Error only inquiries, state restore and fmi2Reset are allowed.
+ *
+ * Build (done by fmu_build.build):
+ *   cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden \
+ *      -DSHIM_INNER_LIBRARY='"X_pythonfmu.so"' -DSHIM_GUID='"..."' fmi2_status_shim.c -ldl
+ */
+
+/* dladdr is a GNU extension; strdup/vsnprintf need POSIX declarations under -std=c99. */
+#define _GNU_SOURCE
+
+#include <dlfcn.h>
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifndef SHIM_INNER_LIBRARY
+#error "SHIM_INNER_LIBRARY (file name of the wrapped pythonfmu library) must be defined"
+#endif
+
+/* Only the FMI functions are exported; helpers stay hidden so that two shims loaded into one
+ * process (two FMUs) can never bind to each other's internals. */
+#define SHIM_EXPORT __attribute__((visibility("default")))
+
+/* ---- Minimal FMI 2.0 declarations (ABI-compatible with the standard's headers) ----------- */
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef const char *fmi2String;
+typedef char fmi2Byte;
+
+#define fmi2True 1
+#define fmi2False 0
+
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum {
+    fmi2DoStepStatus,
+    fmi2PendingStatus,
+    fmi2LastSuccessfulTime,
+    fmi2Terminated
+} fmi2StatusKind;
+
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String,
+                                   fmi2String, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void *);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+/* ---- The wrapped library ------------------------------------------------------------------ */
+
+typedef struct {
+    void *handle;
+    fmi2Component (*Instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String,
+                                 const fmi2CallbackFunctions *, fmi2Boolean, fmi2Boolean);
+    void (*FreeInstance)(fmi2Component);
+    fmi2Status (*SetupExperiment)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean,
+                                  fmi2Real);
+    fmi2Status (*EnterInitializationMode)(fmi2Component);
+    fmi2Status (*ExitInitializationMode)(fmi2Component);
+    fmi2Status (*Terminate)(fmi2Component);
+    fmi2Status (*Reset)(fmi2Component);
+    fmi2Status (*GetReal)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+    fmi2Status (*GetInteger)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
+    fmi2Status (*GetBoolean)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Boolean[]);
+    fmi2Status (*GetString)(fmi2Component, const fmi2ValueReference[], size_t, fmi2String[]);
+    fmi2Status (*SetReal)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+    fmi2Status (*SetInteger)(fmi2Component, const fmi2ValueReference[], size_t,
+                             const fmi2Integer[]);
+    fmi2Status (*SetBoolean)(fmi2Component, const fmi2ValueReference[], size_t,
+                             const fmi2Boolean[]);
+    fmi2Status (*SetString)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[]);
+    fmi2Status (*GetFMUstate)(fmi2Component, fmi2FMUstate *);
+    fmi2Status (*SetFMUstate)(fmi2Component, fmi2FMUstate);
+    fmi2Status (*FreeFMUstate)(fmi2Component, fmi2FMUstate *);
+    fmi2Status (*SerializedFMUstateSize)(fmi2Component, fmi2FMUstate, size_t *);
+    fmi2Status (*SerializeFMUstate)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
+    fmi2Status (*DeSerializeFMUstate)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
+    fmi2Status (*GetDirectionalDerivative)(fmi2Component, const fmi2ValueReference[], size_t,
+                                           const fmi2ValueReference[], size_t, const fmi2Real[],
+                                           fmi2Real[]);
+    fmi2Status (*SetRealInputDerivatives)(fmi2Component, const fmi2ValueReference[], size_t,
+                                          const fmi2Integer[], const fmi2Real[]);
+    fmi2Status (*GetRealOutputDerivatives)(fmi2Component, const fmi2ValueReference[], size_t,
+                                           const fmi2Integer[], fmi2Real[]);
+    fmi2Status (*DoStep)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+    fmi2Status (*CancelStep)(fmi2Component);
+    fmi2Status (*GetStatus)(fmi2Component, const fmi2StatusKind, fmi2Status *);
+    fmi2Status (*GetRealStatus)(fmi2Component, const fmi2StatusKind, fmi2Real *);
+    fmi2Status (*GetIntegerStatus)(fmi2Component, const fmi2StatusKind, fmi2Integer *);
+    fmi2Status (*GetBooleanStatus)(fmi2Component, const fmi2StatusKind, fmi2Boolean *);
+    fmi2Status (*GetStringStatus)(fmi2Component, const fmi2StatusKind, fmi2String *);
+} InnerApi;
+
+/* Offsets let one loop resolve every symbol and report the first missing one by name. */
+static const struct {
+    const char *name;
+    size_t offset;
+} INNER_SYMBOLS[] = {
+#define SHIM_SYMBOL(field) {"fmi2" #field, offsetof(InnerApi, field)}
+    SHIM_SYMBOL(Instantiate),
+    SHIM_SYMBOL(FreeInstance),
+    SHIM_SYMBOL(SetupExperiment),
+    SHIM_SYMBOL(EnterInitializationMode),
+    SHIM_SYMBOL(ExitInitializationMode),
+    SHIM_SYMBOL(Terminate),
+    SHIM_SYMBOL(Reset),
+    SHIM_SYMBOL(GetReal),
+    SHIM_SYMBOL(GetInteger),
+    SHIM_SYMBOL(GetBoolean),
+    SHIM_SYMBOL(GetString),
+    SHIM_SYMBOL(SetReal),
+    SHIM_SYMBOL(SetInteger),
+    SHIM_SYMBOL(SetBoolean),
+    SHIM_SYMBOL(SetString),
+    SHIM_SYMBOL(GetFMUstate),
+    SHIM_SYMBOL(SetFMUstate),
+    SHIM_SYMBOL(FreeFMUstate),
+    SHIM_SYMBOL(SerializedFMUstateSize),
+    SHIM_SYMBOL(SerializeFMUstate),
+    SHIM_SYMBOL(DeSerializeFMUstate),
+    SHIM_SYMBOL(GetDirectionalDerivative),
+    SHIM_SYMBOL(SetRealInputDerivatives),
+    SHIM_SYMBOL(GetRealOutputDerivatives),
+    SHIM_SYMBOL(DoStep),
+    SHIM_SYMBOL(CancelStep),
+    SHIM_SYMBOL(GetStatus),
+    SHIM_SYMBOL(GetRealStatus),
+    SHIM_SYMBOL(GetIntegerStatus),
+    SHIM_SYMBOL(GetBooleanStatus),
+    SHIM_SYMBOL(GetStringStatus),
+#undef SHIM_SYMBOL
+};
+
+/* ---- Per-instance state ------------------------------------------------------------------- */
+
+typedef struct {
+    /* Handed to the inner instance, which keeps a pointer to it: it must live as long as the
+     * inner instance, hence it is stored here rather than on the stack of fmi2Instantiate. */
+    fmi2CallbackFunctions innerCallbacks;
+    /* A copy, so the host may release its struct after fmi2Instantiate. */
+    fmi2CallbackFunctions host;
+    char *instanceName;
+    InnerApi api;
+    fmi2Component inner;
+    fmi2Status callStatus;   /* highest status logged during the current call */
+    int debugLogging;        /* the host's choice; the inner instance always logs everything */
+    size_t nCategories;      /* 0: all categories */
+    char **categories;
+    int errorState;          /* an earlier call returned fmi2Error or fmi2Fatal */
+    /* pythonfmu frees its Python objects when a slave method raises (fmi2Fatal) but keeps the
+     * dangling pointers; any later inner call, including fmi2Reset and fmi2FreeInstance, would
+     * touch freed memory. Such an instance is never called into again. */
+    int innerBroken;
+} ShimInstance;
+
+/* Any object inside this library; dladdr on it names the file this code was loaded from. */
+static const char shim_anchor = 0;
+
+static const char *status_category(fmi2Status status)
+{
+    /* The categories pythonfmu declares in the modelDescription's LogCategories. */
+    switch (status) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    case fmi2Error: return "logStatusError";
+    case fmi2Fatal: return "logStatusFatal";
+    default: return "logAll";
+    }
+}
+
+/* The FMI logger takes a printf format; our messages are plain text, so '%' is doubled to
+ * print literally in hosts that format (fmpy's logger proxy does). */
+static void emit(const fmi2CallbackFunctions *host, const char *instanceName, fmi2Status status,
+                 const char *category, const char *message)
+{
+    if (host == NULL || host->logger == NULL) {
+        return;
+    }
+    if (category == NULL || category[0] == '\0') {
+        category = status_category(status);
+    }
+    if (message == NULL) {
+        message = "";
+    }
+    if (strchr(message, '%') == NULL) {
+        host->logger(host->componentEnvironment, instanceName, status, category, message);
+        return;
+    }
+    size_t length = strlen(message);
+    char *escaped = malloc(2 * length + 1);
+    if (escaped == NULL) {
+        host->logger(host->componentEnvironment, instanceName, status, category, "%s", message);
+        return;
+    }
+    char *out = escaped;
+    for (const char *in = message; *in != '\0'; ++in) {
+        *out++ = *in;
+        if (*in == '%') {
+            *out++ = '%';
+        }
+    }
+    *out = '\0';
+    host->logger(host->componentEnvironment, instanceName, status, category, escaped);
+    free(escaped);
+}
+
+static void shim_log(const fmi2CallbackFunctions *host, const char *instanceName,
+                     fmi2Status status, const char *format, ...)
+{
+    char message[1024];
+    va_list args;
+    va_start(args, format);
+    vsnprintf(message, sizeof message, format, args);
+    va_end(args);
+    emit(host, instanceName, status, status_category(status), message);
+}
+
+static int category_enabled(const ShimInstance *s, const char *category)
+{
+    if (s->nCategories == 0) {
+        return 1;
+    }
+    if (category == NULL || category[0] == '\0') {
+        return 0;
+    }
+    for (size_t i = 0; i < s->nCategories; ++i) {
+        /* pythonfmu's "logAll" category means every message. */
+        if (strcmp(s->categories[i], category) == 0 || strcmp(s->categories[i], "logAll") == 0) {
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* The logger given to the inner library. pythonfmu passes each Python message as the format
+ * argument without variadic arguments, so it is treated as plain text and never formatted. */
+static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName,
+                         fmi2Status status, fmi2String category, fmi2String message, ...)
+{
+    (void)instanceName; /* our own copy, identical */
+    ShimInstance *s = env;
+    if (s == NULL) {
+        return;
+    }
+    if (status > s->callStatus && status <= fmi2Fatal) {
+        s->callStatus = status;
+    }
+    /* Problems always reach the host; chatter only if the host asked for it. */
+    if (status >= fmi2Warning || (s->debugLogging && category_enabled(s, category))) {
+        emit(&s->host, s->instanceName, status, category, message);
+    }
+}
+
+/* ---- Call protocol ------------------------------------------------------------------------ */
+
+enum { REFUSED_IN_ERROR_STATE = 0, ALLOWED_IN_ERROR_STATE = 1 };
+
+/* Returns nonzero if the inner function may be called; logs why not otherwise. */
+static int enter(ShimInstance *s, const char *function, int allowedInErrorState)
+{
+    if (s == NULL) {
+        return 0; /* no instance, hence no logger to tell */
+    }
+    if (s->innerBroken) {
+        shim_log(&s->host, s->instanceName, fmi2Error,
+                 "%s refused: an earlier call ended with fmi2Fatal (an exception in the Python "
+                 "slave); only fmi2FreeInstance is possible",
+                 function);
+        return 0;
+    }
+    if (s->errorState && !allowedInErrorState) {
+        shim_log(&s->host, s->instanceName, fmi2Error,
+                 "%s refused: the instance is in the error state after an earlier fmi2Error; "
+                 "call fmi2Reset or restore a state with fmi2SetFMUstate",
+                 function);
+        return 0;
+    }
+    s->callStatus = fmi2OK;
+    return 1;
+}
+
+static fmi2Status worse(fmi2Status a, fmi2Status b)
+{
+    return a > b ? a : b;
+}
+
+/* Folds what was logged during the call into the inner status and updates the error state. */
+static fmi2Status leave(ShimInstance *s, fmi2Status inner)
+{
+    if (inner == fmi2Fatal) {
+        s->innerBroken = 1;
+    }
+    fmi2Status status = worse(inner, s->callStatus);
+    if (status == fmi2Error || status == fmi2Fatal) {
+        s->errorState = 1;
+    }
+    return status;
+}
+
+/* pythonfmu delivers a slave's queued log messages at the end of each call, but not after
+ * fmi2Instantiate and fmi2Reset, which construct the Python object. A message still queued at
+ * fmi2FreeInstance is delivered through pythonfmu's logger after it has been destroyed (its
+ * component destroys the logger before the slave): a crash. An empty fmi2GetReal runs only the
+ * slave's get_real([]) and delivers the queue through our logger. */
+static fmi2Status flush_log_queue(ShimInstance *s)
+{
+    fmi2ValueReference vr = 0;
+    fmi2Real value = 0.0;
+    return s->api.GetReal(s->inner, &vr, 0, &value);
+}
+
+static fmi2Status refuse_null(ShimInstance *s, const char *function, const char *argument)
+{
+    shim_log(&s->host, s->instanceName, fmi2Error, "%s: argument %s must not be NULL", function,
+             argument);
+    s->errorState = 1;
+    return fmi2Error;
+}
+
+/* ---- Loading ------------------------------------------------------------------------------ */
+
+static int load_inner(InnerApi *api, const fmi2CallbackFunctions *host, const char *name)
+{
+    Dl_info info;
+    if (dladdr(&shim_anchor, &info) == 0 || info.dli_fname == NULL) {
+        shim_log(host, name, fmi2Error, "cannot locate the FMU binary directory (dladdr failed)");
+        return 0;
+    }
+    const char *slash = strrchr(info.dli_fname, '/');
+    size_t dirLength = slash == NULL ? 0 : (size_t)(slash - info.dli_fname) + 1;
+    size_t pathSize = dirLength + sizeof SHIM_INNER_LIBRARY;
+    char *path = malloc(pathSize);
+    if (path == NULL) {
+        shim_log(host, name, fmi2Error, "out of memory");
+        return 0;
+    }
+    memcpy(path, info.dli_fname, dirLength);
+    memcpy(path + dirLength, SHIM_INNER_LIBRARY, sizeof SHIM_INNER_LIBRARY);
+
+    /* RTLD_LOCAL: the inner fmi2* symbols must not become visible to (and shadow) other FMUs. */
+    api->handle = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (api->handle == NULL) {
+        shim_log(host, name, fmi2Error, "cannot load %s: %s", path, dlerror());
+        free(path);
+        return 0;
+    }
+    for (size_t i = 0; i < sizeof INNER_SYMBOLS / sizeof INNER_SYMBOLS[0]; ++i) {
+        void *symbol = dlsym(api->handle, INNER_SYMBOLS[i].name);
+        if (symbol == NULL) {
+            shim_log(host, name, fmi2Error, "%s lacks %s", path, INNER_SYMBOLS[i].name);
+            dlclose(api->handle);
+            api->handle = NULL;
+            free(path);
+            return 0;
+        }
+        /* POSIX guarantees object and function pointers share a representation. */
+        memcpy((char *)api + INNER_SYMBOLS[i].offset, &symbol, sizeof symbol);
+    }
+    free(path);
+    return 1;
+}
+
+static void free_categories(ShimInstance *s)
+{
+    for (size_t i = 0; i < s->nCategories; ++i) {
+        free(s->categories[i]);
+    }
+    free(s->categories);
+    s->categories = NULL;
+    s->nCategories = 0;
+}
+
+static void free_shim(ShimInstance *s)
+{
+    free_categories(s);
+    free(s->instanceName);
+    free(s);
+}
+
+static void *default_allocate(size_t count, size_t size)
+{
+    return calloc(count, size);
+}
+
+/* ---- Exported FMI 2.0 functions ----------------------------------------------------------- */
+
+SHIM_EXPORT const char *fmi2GetTypesPlatform(void)
+{
+    return "default";
+}
+
+SHIM_EXPORT const char *fmi2GetVersion(void)
+{
+    return "2.0";
+}
+
+SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType,
+                                          fmi2String fmuGUID, fmi2String fmuResourceLocation,
+                                          const fmi2CallbackFunctions *functions,
+                                          fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    const char *name = instanceName == NULL ? "" : instanceName;
+    if (functions == NULL) {
+        return NULL;
+    }
+    if (instanceName == NULL || fmuResourceLocation == NULL) {
+        shim_log(functions, name, fmi2Error,
+                 "fmi2Instantiate: instanceName and fmuResourceLocation must not be NULL");
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        shim_log(functions, name, fmi2Error,
+                 "fmi2Instantiate: this FMU supports co-simulation only");
+        return NULL;
+    }
+#ifdef SHIM_GUID
+    /* pythonfmu does not check the GUID; the standard asks the FMU to. */
+    if (fmuGUID == NULL || strcmp(fmuGUID, SHIM_GUID) != 0) {
+        shim_log(functions, name, fmi2Error,
+                 "fmi2Instantiate: GUID %s does not match this binary's %s",
+                 fmuGUID == NULL ? "(null)" : fmuGUID, SHIM_GUID);
+        return NULL;
+    }
+#endif
+
+    ShimInstance *s = calloc(1, sizeof *s);
+    char *nameCopy = malloc(strlen(instanceName) + 1);
+    if (s == NULL || nameCopy == NULL) {
+        shim_log(functions, name, fmi2Error, "fmi2Instantiate: out of memory");
+        free(s);
+        free(nameCopy);
+        return NULL;
+    }
+    strcpy(nameCopy, instanceName);
+    s->instanceName = nameCopy;
+    s->host = *functions;
+    s->debugLogging = loggingOn == fmi2True;
+    if (!load_inner(&s->api, &s->host, s->instanceName)) {
+        free_shim(s);
+        return NULL;
+    }
+
+    s->innerCallbacks.logger = inner_logger;
+    s->innerCallbacks.allocateMemory =
+        functions->allocateMemory != NULL ? functions->allocateMemory : default_allocate;
+    s->innerCallbacks.freeMemory = functions->freeMemory != NULL ? functions->freeMemory : free;
+    s->innerCallbacks.stepFinished = NULL; /* fmi2DoStep never returns fmi2Pending */
+    s->innerCallbacks.componentEnvironment = s;
+
+    /* The inner instance always logs everything; the shim decides what reaches the host. */
+    s->inner = s->api.Instantiate(s->instanceName, fmuType, fmuGUID, fmuResourceLocation,
+                                  &s->innerCallbacks, visible, fmi2True);
+    if (s->inner == NULL) {
+        shim_log(&s->host, s->instanceName, fmi2Error,
+                 "fmi2Instantiate: the Python slave could not be instantiated");
+        dlclose(s->api.handle);
+        free_shim(s);
+        return NULL;
+    }
+    /* Messages of the slave's constructor belong to this call; an error among them means the
+     * instance is unusable from the start. */
+    s->callStatus = fmi2OK;
+    fmi2Status status = flush_log_queue(s);
+    status = worse(status, s->callStatus); /* read only after the flush has logged */
+    if (status >= fmi2Error) {
+        shim_log(&s->host, s->instanceName, fmi2Error,
+                 "fmi2Instantiate: the Python slave reported an error while being constructed");
+        if (status < fmi2Fatal) { /* after fatal the inner instance must not be touched */
+            s->api.FreeInstance(s->inner);
+            dlclose(s->api.handle);
+        }
+        free_shim(s);
+        return NULL;
+    }
+    return s;
+}
+
+SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
+{
+    ShimInstance *s = c;
+    if (s == NULL) {
+        return;
+    }
+    if (!s->innerBroken && flush_log_queue(s) == fmi2Fatal) {
+        s->innerBroken = 1;
+    }
+    if (s->innerBroken) {
+        /* Leaking the inner instance (and keeping its library loaded) is the only safe choice:
+         * its destructor would release already freed Python objects again. */
+        free_shim(s);
+        return;
+    }
+    s->api.FreeInstance(s->inner);
+    dlclose(s->api.handle);
+    free_shim(s);
+}
+
+SHIM_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn,
+                                           size_t nCategories, const fmi2String categories[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetDebugLogging", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nCategories > 0 && categories == NULL) {
+        return refuse_null(s, "fmi2SetDebugLogging", "categories");
+    }
+    char **copy = NULL;
+    if (nCategories > 0) {
+        copy = calloc(nCategories, sizeof *copy);
+        if (copy == NULL) {
+            shim_log(&s->host, s->instanceName, fmi2Error, "fmi2SetDebugLogging: out of memory");
+            return fmi2Error;
+        }
+        for (size_t i = 0; i < nCategories; ++i) {
+            const char *category = categories[i] == NULL ? "" : categories[i];
+            copy[i] = malloc(strlen(category) + 1);
+            if (copy[i] == NULL) {
+                for (size_t j = 0; j < i; ++j) {
+                    free(copy[j]);
+                }
+                free(copy);
+                shim_log(&s->host, s->instanceName, fmi2Error,
+                         "fmi2SetDebugLogging: out of memory");
+                return fmi2Error;
+            }
+            strcpy(copy[i], category);
+        }
+    }
+    /* The inner instance keeps logging everything: filtering here is what lets errors reach
+     * the host even when debug logging is off. */
+    free_categories(s);
+    s->categories = copy;
+    s->nCategories = nCategories;
+    s->debugLogging = loggingOn == fmi2True;
+    return fmi2OK;
+}
+
+SHIM_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
+                                           fmi2Real tolerance, fmi2Real startTime,
+                                           fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetupExperiment", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.SetupExperiment(s->inner, toleranceDefined, tolerance, startTime,
+                                           stopTimeDefined, stopTime));
+}
+
+SHIM_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2EnterInitializationMode", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.EnterInitializationMode(s->inner));
+}
+
+SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2ExitInitializationMode", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.ExitInitializationMode(s->inner));
+}
+
+SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2Terminate", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.Terminate(s->inner));
+}
+
+SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2Reset", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    fmi2Status status = s->api.Reset(s->inner);
+    if (status < fmi2Error) { /* the slave was constructed anew: its messages belong here */
+        status = worse(status, flush_log_queue(s));
+    }
+    status = leave(s, status);
+    if (status < fmi2Error) {
+        s->errorState = 0;
+    }
+    return status;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                   fmi2Real value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetReal", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2GetReal", "vr/value");
+    }
+    return leave(s, s->api.GetReal(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                      fmi2Integer value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetInteger", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2GetInteger", "vr/value");
+    }
+    return leave(s, s->api.GetInteger(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                      fmi2Boolean value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetBoolean", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2GetBoolean", "vr/value");
+    }
+    return leave(s, s->api.GetBoolean(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     fmi2String value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetString", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2GetString", "vr/value");
+    }
+    return leave(s, s->api.GetString(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                   const fmi2Real value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetReal", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2SetReal", "vr/value");
+    }
+    return leave(s, s->api.SetReal(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                      const fmi2Integer value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetInteger", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2SetInteger", "vr/value");
+    }
+    return leave(s, s->api.SetInteger(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                      const fmi2Boolean value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetBoolean", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2SetBoolean", "vr/value");
+    }
+    return leave(s, s->api.SetBoolean(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     const fmi2String value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetString", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (nvr > 0 && (vr == NULL || value == NULL)) {
+        return refuse_null(s, "fmi2SetString", "vr/value");
+    }
+    for (size_t i = 0; i < nvr; ++i) {
+        if (value[i] == NULL) { /* pythonfmu would raise on it: fatal */
+            return refuse_null(s, "fmi2SetString", "value[i]");
+        }
+    }
+    return leave(s, s->api.SetString(s->inner, vr, nvr, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetFMUstate", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (FMUstate == NULL) {
+        return refuse_null(s, "fmi2GetFMUstate", "FMUstate");
+    }
+    /* pythonfmu always makes a new state and would leak a state given for re-use. */
+    fmi2FMUstate previous = *FMUstate;
+    fmi2FMUstate fresh = NULL;
+    fmi2Status status = leave(s, s->api.GetFMUstate(s->inner, &fresh));
+    if (status >= fmi2Error) {
+        return status;
+    }
+    if (previous != NULL) {
+        status = leave(s, worse(status, s->api.FreeFMUstate(s->inner, &previous)));
+    }
+    *FMUstate = fresh;
+    return status;
+}
+
+SHIM_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetFMUstate", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (FMUstate == NULL) { /* pythonfmu would pass NULL to Python: fatal */
+        return refuse_null(s, "fmi2SetFMUstate", "FMUstate");
+    }
+    fmi2Status status = leave(s, s->api.SetFMUstate(s->inner, FMUstate));
+    if (status < fmi2Error) {
+        s->errorState = 0;
+    }
+    return status;
+}
+
+SHIM_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2FreeFMUstate", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (FMUstate == NULL || *FMUstate == NULL) {
+        return fmi2OK; /* nothing to free, as with free(NULL) */
+    }
+    fmi2Status status = leave(s, s->api.FreeFMUstate(s->inner, FMUstate));
+    if (status < fmi2Error) {
+        *FMUstate = NULL; /* the standard asks for it; pythonfmu does not do it */
+    }
+    return status;
+}
+
+SHIM_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate,
+                                                  size_t *size)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SerializedFMUstateSize", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (FMUstate == NULL || size == NULL) {
+        return refuse_null(s, "fmi2SerializedFMUstateSize", "FMUstate/size");
+    }
+    return leave(s, s->api.SerializedFMUstateSize(s->inner, FMUstate, size));
+}
+
+SHIM_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate,
+                                             fmi2Byte serializedState[], size_t size)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SerializeFMUstate", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (FMUstate == NULL || serializedState == NULL) {
+        return refuse_null(s, "fmi2SerializeFMUstate", "FMUstate/serializedState");
+    }
+    /* pythonfmu copies exactly `size` bytes whatever the state's length: a larger buffer
+     * would be filled by reading past the state, a smaller one would truncate it silently. */
+    size_t needed = 0;
+    fmi2Status status = leave(s, s->api.SerializedFMUstateSize(s->inner, FMUstate, &needed));
+    if (status >= fmi2Error) {
+        return status;
+    }
+    if (size < needed) {
+        shim_log(&s->host, s->instanceName, fmi2Error,
+                 "fmi2SerializeFMUstate: buffer of %zu bytes is smaller than the %zu bytes "
+                 "reported by fmi2SerializedFMUstateSize",
+                 size, needed);
+        s->errorState = 1;
+        return fmi2Error;
+    }
+    fmi2Status serialized = s->api.SerializeFMUstate(s->inner, FMUstate, serializedState, needed);
+    return leave(s, worse(serialized, status));
+}
+
+SHIM_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[],
+                                               size_t size, fmi2FMUstate *FMUstate)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2DeSerializeFMUstate", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (FMUstate == NULL || (size > 0 && serializedState == NULL)) {
+        return refuse_null(s, "fmi2DeSerializeFMUstate", "serializedState/FMUstate");
+    }
+    fmi2FMUstate previous = *FMUstate;
+    fmi2FMUstate fresh = NULL;
+    fmi2Status status =
+        leave(s, s->api.DeSerializeFMUstate(s->inner, serializedState, size, &fresh));
+    if (status >= fmi2Error) {
+        return status;
+    }
+    if (previous != NULL) { /* re-use means replace: pythonfmu would leak the old state */
+        status = leave(s, worse(status, s->api.FreeFMUstate(s->inner, &previous)));
+    }
+    *FMUstate = fresh;
+    return status;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c,
+                                                    const fmi2ValueReference vUnknown_ref[],
+                                                    size_t nUnknown,
+                                                    const fmi2ValueReference vKnown_ref[],
+                                                    size_t nKnown, const fmi2Real dvKnown[],
+                                                    fmi2Real dvUnknown[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetDirectionalDerivative", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.GetDirectionalDerivative(s->inner, vUnknown_ref, nUnknown, vKnown_ref,
+                                                    nKnown, dvKnown, dvUnknown));
+}
+
+SHIM_EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c,
+                                                   const fmi2ValueReference vr[], size_t nvr,
+                                                   const fmi2Integer order[],
+                                                   const fmi2Real value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2SetRealInputDerivatives", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.SetRealInputDerivatives(s->inner, vr, nvr, order, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c,
+                                                    const fmi2ValueReference vr[], size_t nvr,
+                                                    const fmi2Integer order[], fmi2Real value[])
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetRealOutputDerivatives", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.GetRealOutputDerivatives(s->inner, vr, nvr, order, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
+                                  fmi2Real communicationStepSize,
+                                  fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2DoStep", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.DoStep(s->inner, currentCommunicationPoint, communicationStepSize,
+                                  noSetFMUStatePriorToCurrentPoint));
+}
+
+SHIM_EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2CancelStep", REFUSED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    return leave(s, s->api.CancelStep(s->inner));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind,
+                                     fmi2Status *value)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetStatus", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        return refuse_null(s, "fmi2GetStatus", "value");
+    }
+    return leave(s, s->api.GetStatus(s->inner, kind, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind,
+                                         fmi2Real *value)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetRealStatus", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        return refuse_null(s, "fmi2GetRealStatus", "value");
+    }
+    return leave(s, s->api.GetRealStatus(s->inner, kind, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind kind,
+                                            fmi2Integer *value)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetIntegerStatus", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        return refuse_null(s, "fmi2GetIntegerStatus", "value");
+    }
+    return leave(s, s->api.GetIntegerStatus(s->inner, kind, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind kind,
+                                            fmi2Boolean *value)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetBooleanStatus", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        return refuse_null(s, "fmi2GetBooleanStatus", "value");
+    }
+    return leave(s, s->api.GetBooleanStatus(s->inner, kind, value));
+}
+
+SHIM_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind kind,
+                                           fmi2String *value)
+{
+    ShimInstance *s = c;
+    if (!enter(s, "fmi2GetStringStatus", ALLOWED_IN_ERROR_STATE)) {
+        return fmi2Error;
+    }
+    if (value == NULL) {
+        return refuse_null(s, "fmi2GetStringStatus", "value");
+    }
+    return leave(s, s->api.GetStringStatus(s->inner, kind, value));
+}

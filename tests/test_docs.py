@@ -1,0 +1,13 @@
+"""The documentation that is generated from code is up to date."""
+
+from pathlib import Path
+
+from cmmg_fmu.interface_doc import interface_table
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_interface_doc_is_current():
+    assert (ROOT / "docs" / "interface.md").read_text() == interface_table(), (
+        "run: python -m cmmg_fmu.interface_doc > docs/interface.md"
+    )

@@ -1,0 +1,50 @@
+"""The micturition cycle in-process: analytic steady states and conservation laws."""
+
+from __future__ import annotations
+
+import pytest
+
+from cmmg_fmu.parameters import bladder_from_values, get, inputs_from_values, settings_from_values
+from cmmg_fmu.physics import leak_pressure
+from cmmg_fmu.physics.micturition import LEAKING, Micturition
+
+SHAM = get("sham").values()
+
+
+def cycle(**changes) -> Micturition:
+    v = {**SHAM, **changes}
+    return Micturition(
+        bladder_from_values(v), inputs_from_values(v), settings_from_values(v), V_start=v["V_start"]
+    )
+
+
+def test_obstructed_bladder_leaks_at_the_pressure_of_eq14():
+    """P_c^BOO = 8487 Pa (Table 6): the sham bladder cannot void and settles where the leak
+    flow equals the inflow, P = alpha Q_in + P_c."""
+    c = cycle(P_c=8487.0)
+    c.advance(10 * 86400.0)
+    out = c.outputs()
+    assert c.state.phase == LEAKING
+    assert c.state.cycle_count == 0 and c.state.failed_contractions == 1
+    assert not c.can_void()
+    expected = leak_pressure(SHAM["Q_in"], 8487.0, SHAM["alpha"])
+    assert out["P"] == pytest.approx(expected, rel=1e-7)
+    assert out["Q"] == pytest.approx(SHAM["Q_in"], rel=1e-4)
+
+
+def test_volume_balance_over_voids_and_leak():
+    for P_c in (SHAM["P_c"], 8487.0):
+        c = cycle(P_c=P_c)
+        c.advance(3 * 86400.0 + 5.0)
+        V, V_out, V_in = c.volumes()
+        assert V - SHAM["V_start"] == pytest.approx(V_in - V_out, rel=1e-9, abs=1e-18)
+
+
+def test_void_volume_equals_emptied_volume_plus_inflow_during_the_void():
+    c = cycle()
+    c.advance(2 * 86400.0)
+    last = c.state.last
+    emptied = c.bladder.volume(last["lambda_F"]) - last["residual"]
+    # the void (trigger to end of flow) lasts well under a minute of inflow
+    assert emptied < last["volume"] < emptied + SHAM["Q_in"] * 60.0
+    assert last["lambda_m_F"] == pytest.approx(SHAM["lambda_m_h"], rel=1e-9)
