@@ -8,10 +8,9 @@ from pathlib import Path
 
 
 def _build(args) -> int:
-    from fmu_build import build_fmu
+    from fmu_build.__main__ import main as build_main
 
-    build_fmu(args.out)
-    return 0
+    return build_main(["--out", args.out])
 
 
 def _calibrate_alpha(args) -> int:

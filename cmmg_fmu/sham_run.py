@@ -38,7 +38,7 @@ class ShamRun:
 def run_sham(fmu_path: Path, days: float = 3.0) -> ShamRun:
     """Step the FMU coarsely while filling and finely through each void.
 
-    When a coarse step lands in a non-filling phase the host rolls back with
+    When a coarse step would enter a contraction the host rolls back with
     getFMUstate/setFMUstate and redoes that interval at the fine step.
     """
     md = read_model_description(str(fmu_path))
@@ -59,16 +59,17 @@ def run_sham(fmu_path: Path, days: float = 3.0) -> ShamRun:
         void_names = [v.name for v in md.modelVariables if v.name.startswith("last_void.")]
         t, t_end, voids, trace = 0.0, days * 86400.0, [], []
         count = 0
+        phase = 0
         while t < t_end:
+            h = FINE if phase != 0 else COARSE
             saved = slave.getFMUstate()
-            slave.doStep(t, COARSE)
-            phase = slave.getInteger([vr["phase"]])[0]
-            if phase != 0:
+            slave.doStep(t, h)
+            phase, new_count = slave.getInteger([vr["phase"], vr["cycle_count"]])
+            if h == COARSE and (phase != 0 or new_count > count):
                 slave.setFMUstate(saved)
                 h = FINE
                 slave.doStep(t, h)
-            else:
-                h = COARSE
+                phase = slave.getInteger([vr["phase"]])[0]
             slave.freeFMUstate(saved)
             t += h
             values = slave.getReal(trace_vrs[:-1]) + slave.getInteger(trace_vrs[-1:])

@@ -1,6 +1,6 @@
 """Simulate CMMGBladder.fmu with fmpy: two days of a sham bladder under a diurnal inflow.
 
-    python examples/simulate_sham.py [PATH/TO/CMMGBladder.fmu] [OUT_DIR]
+python examples/simulate_sham.py [PATH/TO/CMMGBladder.fmu] [OUT_DIR]
 """
 
 import sys
@@ -20,10 +20,11 @@ out.mkdir(parents=True, exist_ok=True)
 day = 86400.0
 t = np.linspace(0.0, 2 * day, 97)
 q_in = 0.84e-6 / day * (1.0 + 0.5 * np.sin(2 * np.pi * t / day))  # m3/s, more by day
-inflow = np.array(list(zip(t, q_in)), dtype=[("time", float), ("Q_in", float)])
+inflow = np.array(list(zip(t, q_in, strict=True)), dtype=[("time", float), ("Q_in", float)])
 
-result = simulate_fmu(fmu, stop_time=2 * day, output_interval=2.0, input=inflow,
-                      output=["P", "Q", "V", "cycle_count"])
+result = simulate_fmu(
+    fmu, stop_time=2 * day, output_interval=2.0, input=inflow, output=["P", "Q", "V", "cycle_count"]
+)
 
 fig, axes = plt.subplots(3, 1, sharex=True, figsize=(8, 7))
 hours = result["time"] / 3600.0

@@ -14,7 +14,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m fmu_build", description=__doc__)
     parser.add_argument("--out", default="out", help="output directory (default: out)")
     parser.add_argument(
-        "--slave", default="bladder",
+        "--slave",
+        default="bladder",
         help="slave name (cmmg_fmu/fmu/<name>_slave.py) or path to a slave script",
     )
     args = parser.parse_args(argv)

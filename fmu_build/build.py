@@ -124,15 +124,24 @@ def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
     if not identifier.isidentifier() or not all(c.isalnum() or c in "-" for c in guid):
         raise BuildError(f"unexpected modelIdentifier {identifier!r} or GUID {guid!r}")
     command = [
-        compiler, "-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden",
-        "-Wall", "-Wextra",
-        f'-DSHIM_INNER_LIBRARY="{identifier}_pythonfmu.so"', f'-DSHIM_GUID="{guid}"',
-        "-o", str(out), str(SHIM_SOURCE), "-ldl",
+        compiler,
+        "-std=c99",
+        "-O2",
+        "-fPIC",
+        "-shared",
+        "-fvisibility=hidden",
+        "-Wall",
+        "-Wextra",
+        f'-DSHIM_INNER_LIBRARY="{identifier}_pythonfmu.so"',
+        f'-DSHIM_GUID="{guid}"',
+        "-o",
+        str(out),
+        str(SHIM_SOURCE),
+        "-ldl",
     ]
     result = subprocess.run(command, capture_output=True, text=True, check=False)
     if result.returncode != 0:
-        raise BuildError(f"compiling the status shim failed:\n{' '.join(command)}\n"
-                         f"{result.stderr}")
+        raise BuildError(f"compiling the status shim failed:\n{' '.join(command)}\n{result.stderr}")
     if result.stderr.strip():
         log.warning("status shim compiler output:\n%s", result.stderr.strip())
 
@@ -170,8 +179,11 @@ def _post_process(raw: Path, target: Path, compiler: str, work: Path) -> None:
                 out.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
             out.write(shim, binary)
     if dropped:
-        log.info("shipping %s only (the shim is compiled for it); dropped %s",
-                 PLATFORM, ", ".join(dropped))
+        log.info(
+            "shipping %s only (the shim is compiled for it); dropped %s",
+            PLATFORM,
+            ", ".join(dropped),
+        )
 
 
 def _renamed(info: zipfile.ZipInfo, name: str) -> zipfile.ZipInfo:
@@ -201,8 +213,11 @@ def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
         stage.mkdir()
         staged = _stage(script, stage)
         with _import_state_restored(stage):
-            raw = Path(FmuBuilder.build_FMU(staged, dest=work / "raw",
-                                            project_files=[stage / PACKAGE_DIR.name]))
+            raw = Path(
+                FmuBuilder.build_FMU(
+                    staged, dest=work / "raw", project_files=[stage / PACKAGE_DIR.name]
+                )
+            )
         final = out_dir / raw.name
         # Same directory as the result, so that os.replace is an atomic rename.
         fd, partial = tempfile.mkstemp(prefix=f".{raw.name}.", suffix=".partial", dir=out_dir)

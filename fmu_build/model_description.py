@@ -178,8 +178,9 @@ def rewrite_model_description(
     problems: list[str] = []
     _check_against_table(scalars, variables, problems)
     if problems:
-        raise ModelDescriptionError("modelDescription does not match the interface table:\n  "
-                                    + "\n  ".join(problems))
+        raise ModelDescriptionError(
+            "modelDescription does not match the interface table:\n  " + "\n  ".join(problems)
+        )
     table = {v.name: v for v in variables}
 
     root = ET.Element("fmiModelDescription", dict(source.attrib))
@@ -188,8 +189,11 @@ def rewrite_model_description(
     identifier = co_simulation.get("modelIdentifier", "") if co_simulation is not None else ""
     ET.SubElement(root, "CoSimulation", {"modelIdentifier": identifier, **CO_SIMULATION_FLAGS})
 
-    used_units = list(dict.fromkeys(table[sv.get("name")].unit for sv in scalars
-                                    if table[sv.get("name")].type == "Real"))
+    used_units = list(
+        dict.fromkeys(
+            table[sv.get("name")].unit for sv in scalars if table[sv.get("name")].type == "Real"
+        )
+    )
     root.append(_unit_definitions(used_units, units, problems))
     # Schema order: UnitDefinitions, TypeDefinitions, LogCategories, DefaultExperiment, ...
     for tag in ("LogCategories", "DefaultExperiment"):

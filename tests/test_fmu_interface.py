@@ -186,3 +186,25 @@ def test_tunable_parameter_changes_between_steps(driver):
     driver.step(2 * 86400.0)
     assert driver.get("last_void.lambda_m_F") == pytest.approx(1.5, rel=1e-9)
     assert driver.get("last_void.lambda_F") == pytest.approx(1.94 * 1.05, rel=1e-9)
+
+
+def test_unknown_value_reference_is_an_error_not_fatal(driver):
+    driver.start()
+    with pytest.raises(FMICallException) as err:
+        driver.slave.getReal([9999])
+    assert err.value.status == FMI_ERROR
+    assert any("9999" in msg for _, msg in driver.messages)
+    assert_usable_after_reset(driver)
+
+
+def test_corrupt_serialized_state_is_refused(driver):
+    driver.start()
+    driver.step(100.0)
+    V = driver.get("V")
+    with pytest.raises(FMICallException) as err:
+        state = driver.slave.deSerializeFMUstate(b"not a state")
+        driver.slave.setFMUstate(state)
+    assert err.value.status == FMI_ERROR
+    assert any("not a serialized" in msg for _, msg in driver.messages)
+    assert driver.get("V") == V
+    assert_usable_after_reset(driver)

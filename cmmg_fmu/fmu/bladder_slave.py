@@ -10,6 +10,7 @@ at the end of initialisation and at the start of each doStep.
 from __future__ import annotations
 
 import copy
+import json
 import math
 
 from pythonfmu import (
@@ -282,7 +283,48 @@ class CMMGBladder(Fmi2Slave):
         out.update({name: getattr(metrics, key) for name, key in _DISPLAY_TO_STATE.items()})
         return out
 
+    # ----------------------------------------------------------------- value access
+    # pythonfmu's accessors raise on an unknown value reference or a wrong type, and any
+    # exception is fatal for the instance; a host's mistake must only be an error.
+    def _guarded(self, method, vrs, *args):
+        try:
+            return method(vrs, *args)
+        except (KeyError, TypeError, ValueError) as err:
+            self._error(f"{method.__name__} refused for value references {list(vrs)}: {err}")
+            return None
+
+    def get_real(self, vrs):
+        return self._guarded(super().get_real, vrs) or [0.0] * len(vrs)
+
+    def get_integer(self, vrs):
+        return self._guarded(super().get_integer, vrs) or [0] * len(vrs)
+
+    def get_boolean(self, vrs):
+        return self._guarded(super().get_boolean, vrs) or [False] * len(vrs)
+
+    def get_string(self, vrs):
+        return self._guarded(super().get_string, vrs) or [""] * len(vrs)
+
+    def set_real(self, vrs, values):
+        self._guarded(super().set_real, vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._guarded(super().set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._guarded(super().set_boolean, vrs, values)
+
+    def set_string(self, vrs, values):
+        self._guarded(super().set_string, vrs, values)
+
     # ----------------------------------------------------------------- FMU state
+    @staticmethod
+    def _fmu_state_from_bytes(state: bytes) -> dict:
+        try:
+            return json.loads(state.decode("utf-8"))
+        except (UnicodeDecodeError, ValueError) as err:
+            return {"invalid": f"not a serialized CMMGBladder state ({err})"}
+
     def _get_fmu_state(self) -> dict:
         return copy.deepcopy(
             {
@@ -296,6 +338,8 @@ class CMMGBladder(Fmi2Slave):
 
     def _set_fmu_state(self, state: dict) -> None:
         try:
+            if "invalid" in state:
+                raise ValueError(state["invalid"])
             state = copy.deepcopy(state)
             self._values = state["values"]
             self._start_time = state["start_time"]

@@ -915,7 +915,13 @@ SHIM_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind kind,
     if (value == NULL) {
         return refuse_null(s, "fmi2GetStatus", "value");
     }
-    return leave(s, s->api.GetStatus(s->inner, kind, value));
+    /* doStep never returns fmi2Pending, so no status is available to ask for. pythonfmu
+     * answers fmi2Error, which would put a healthy instance in the error state; the
+     * standard's answer for a status that is not available is fmi2Discard. */
+    (void)kind;
+    shim_log(&s->host, s->instanceName, fmi2Discard,
+             "fmi2GetStatus: no asynchronous doStep, so no status is available");
+    return fmi2Discard;
 }
 
 SHIM_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind kind,
