@@ -52,6 +52,7 @@ _DISPLAY_TO_STATE = {  # output name -> key of VoidMetrics
         "lambda_m_F",
         "lambda_m_V",
         "t_trigger",
+        "t_end",
     )
 }
 

@@ -231,6 +231,13 @@ VARIABLES: list[Variable] = [
         "Time at which the last completed void was triggered",
         var="discrete",
     ),
+    _out(
+        "last_void.t_end",
+        "s",
+        None,
+        "Time at which the flow of the last completed void stopped",
+        var="discrete",
+    ),
     # --- tunable parameters (changed by the G&R master between voids) -------------------
     *[
         _par(

@@ -140,9 +140,10 @@ def volumetric_growth(
     return f_e * m_e + f_c * m_c + f_m * m_smc
 
 
-def wall_mass(bladder: Bladder, growth: float, density: float) -> float:
-    """Bladder wall mass in kg: unloaded wall volume 4 pi R_0^2 H_0 times v_hat times density.
+def bladder_mass(growth: float, sham_mass: float) -> float:
+    """Bladder mass in kg: the sham mass times the volumetric growth v_hat of Eq. 27.
 
-    MODEL_NOTES item 10: mass is wall volume times tissue density; only SMC grows (Eq. 27).
+    MODEL_NOTES item 10: mass is wall volume times tissue density and only SMC grows, so at a
+    fixed density the mass scales with v_hat from the measured sham mass (Table 2: 0.11 g).
     """
-    return 4.0 * math.pi * bladder.R_0**2 * bladder.H_0 * growth * density
+    return sham_mass * growth

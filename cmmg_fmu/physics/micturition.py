@@ -4,7 +4,12 @@ and the leakage mode, with exact event handling.
 Time runs in segments. A segment starts from an origin state and has fixed inputs, fixed
 bladder parameters and one phase; it ends at its first event (trigger, flow start, flow peak,
 Q_crit, flow stop, leak onset or end, relaxation end, failed contraction) or at a horizon.
-Filling is solved in closed form (V = V_0 + Q_in t); every other phase integrates
+Filling is solved in closed form (V = V_0 + Q_in t), and so is the steady leak: as the
+paper does (Eq. 14, "used to determine the deformation of the bladder whilst in the leaky
+state"), the leaking bladder sits where its passive pressure is alpha Q_in + P_c and leaks
+exactly Q_in; the seconds-long transient into that state is not resolved (it moves less than
+Q_in x 1 s of volume) and the bladder fills without outflow up to it. Every other phase,
+including the draining of a bladder above its leak pressure, integrates
 dV/dt = Q_in - Q(P(V, S(t))) with scipy's solve_ivp and root-finds its events on the dense
 output. A host that steps the cycle only *reads* segments; it never splits them, so results do
 not depend on the host's step size. Segments are rebuilt from their origin, which is all a
@@ -26,6 +31,7 @@ from scipy.optimize import brentq
 
 from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
+from .urethra import leak_pressure
 
 FILLING, CONTRACTION, VOIDING, RELAXATION, LEAKING = range(5)
 
@@ -34,7 +40,9 @@ S_FULL = 0.999
 #: S below which relaxation ends and the stimulus is set to zero (t_end of Eq. 12).
 S_OFF = 1e-3
 #: Horizons (s) after which an open-ended segment is restarted from its end state.
-HORIZON = {VOIDING: 3600.0, LEAKING: 86400.0, "external": 3600.0}
+HORIZON = {VOIDING: 3600.0, LEAKING: 3600.0, "external": 3600.0}
+#: Relative pressure tolerance within which a leaking bladder counts as at its leak pressure.
+LEAK_RTOL = 1e-9
 #: Guard against event loops: transitions allowed in one call of ``advance``.
 MAX_TRANSITIONS = 100_000
 
@@ -100,6 +108,7 @@ class VoidMetrics:
     lambda_m_F: float = 0.0  # SMC stretch at the onset
     lambda_m_V: float = 0.0  # SMC stretch at the end
     t_trigger: float = 0.0  # s, time of the trigger
+    t_end: float = 0.0  # s, time at which the flow stopped
 
 
 @dataclass
@@ -113,6 +122,7 @@ class CycleState:
     t_ref: float = 0.0  # the trigger time within an episode, else a recent origin time
     phase: int = FILLING
     armed: bool = True  # a trigger at lambda_m >= lambda_m_h starts a contraction
+    leak_steady: bool = False  # leaking at the pressure of Eq. 14 (closed form)
     cycle_count: int = 0
     failed_contractions: int = 0
     # origin of the current segment
@@ -213,9 +223,10 @@ class Micturition:
         P_pass = self.bladder.passive_pressure(lam)
         P_act = self.bladder.active_pressure(lam, S)
         P = P_pass + P_act
+        steady = self.state.phase == LEAKING and self.state.leak_steady
         return {
             "P": P,
-            "Q": self._flow(P),
+            "Q": self.inputs.Q_in if steady else self._flow(P),
             "V": V,
             "R": radius_from_volume(V),
             "lambda": lam,
@@ -272,6 +283,10 @@ class Micturition:
         x = (tau / st.k_m1) ** 4
         return (4.0 * x / tau) / (1.0 + x) ** 2
 
+    def _leak_pressure(self) -> float:
+        """Passive pressure of the steady leak, alpha Q_in + P_c (Eq. 14)."""
+        return leak_pressure(self.inputs.Q_in, self.inputs.P_c, self.inputs.alpha)
+
     def _flow(self, P: float) -> float:
         return (P - self.inputs.P_c) / self.inputs.alpha if P > self.inputs.P_c else 0.0
 
@@ -315,8 +330,13 @@ class Micturition:
         s.t_ref, s.tau0 = s.t_ref + s.tau0, 0.0
 
     def _build(self) -> _Segment:
-        if self.state.phase == FILLING and not self.settings.external_stimulus:
-            return self._filling_segment()
+        s = self.state
+        if not self.settings.external_stimulus:
+            if s.phase == FILLING:
+                return self._filling_segment()
+            if s.phase == LEAKING and s.leak_steady:
+                V0, V_out0, tau0, q = s.V0, s.V_out0, s.tau0, self.inputs.Q_in
+                return _Segment(tau0, math.inf, None, lambda tau: (V0, V_out0 + q * (tau - tau0)))
         return self._ode_segment()
 
     def _filling_segment(self) -> _Segment:
@@ -335,8 +355,8 @@ class Micturition:
         return _Segment(tau0, tau_stop, event, lambda tau: (V0 + q * (tau - tau0), V_out0))
 
     def _leak_onset_volume(self, V: float) -> float | None:
-        """First volume >= V at which the passive pressure reaches P_c, or None."""
-        b, P_c = self.bladder, self.inputs.P_c
+        """First volume >= V at which the passive pressure reaches Eq. 14's, or None."""
+        b, P_c = self.bladder, self._leak_pressure()
         lam = b.stretch(V)
         if b.passive_pressure(lam) >= P_c:
             return V
@@ -374,11 +394,13 @@ class Micturition:
             elif math.isnan(s.tau_crit):
                 q_crit = st.Q_crit_fraction * s.Q_max
                 add("q_crit", lambda tau, y: self._flow(excess(tau, y) + P_c) - q_crit, -1)
-        elif s.phase == LEAKING:
-            add("leak_stop", lambda tau, y: b.passive_pressure(b.stretch(y[0] * scale)) - P_c, -1)
-            if s.armed:
-                V_trig = b.trigger_volume()
-                add("trigger", lambda tau, y: y[0] * scale - V_trig, 1)
+        elif s.phase == LEAKING:  # draining down to the leak pressure
+            target = self._leak_pressure() * (1.0 + LEAK_RTOL)
+            add(
+                "leak_settled",
+                lambda tau, y: b.passive_pressure(b.stretch(y[0] * scale)) - target,
+                -1,
+            )
         return events
 
     def _ode_segment(self) -> _Segment:
@@ -399,7 +421,7 @@ class Micturition:
             (tau0, tau_stop),
             # outflow counted from the origin: its running total must not steer the step size
             [s.V0 / scale, 0.0],
-            method="LSODA" if s.phase == LEAKING else "RK45",
+            method="RK45",
             events=events or None,
             dense_output=True,
             rtol=st.rtol,
@@ -448,9 +470,9 @@ class Micturition:
 
     def _apply_event(self, event: str | None, tau: float) -> None:
         s = self.state
-        if event == "leak_start":
-            s.phase = LEAKING
-        elif event == "leak_stop" or event == "relaxed":
+        if event in ("leak_start", "leak_settled"):
+            s.phase, s.leak_steady = LEAKING, True
+        elif event == "relaxed":
             s.phase = FILLING
             self._rebase()
         elif event == "flow_start":
@@ -478,12 +500,24 @@ class Micturition:
             lam = b.stretch(s.V0)
             if s.armed and lam >= b.lambda_Rm * b.lambda_m_h:
                 self._start_contraction()
-            elif s.phase == FILLING and b.passive_pressure(lam) > self.inputs.P_c:
-                s.phase = LEAKING
+            else:
+                self._fill_or_leak(b.passive_pressure(lam))
         if s.phase == CONTRACTION and self._pressure(s.tau0, s.V0) > self.inputs.P_c:
             self._start_flow(s.tau0)
         if s.phase == VOIDING and not s.peak_found and self._pressure_rate(s.tau0, s.V0) <= 0.0:
             self._record_peak(s.tau0)
+
+    def _fill_or_leak(self, p: float) -> None:
+        """Filling below the leak pressure of Eq. 14, steady leak at it, draining above it."""
+        s = self.state
+        p_leak = self._leak_pressure()
+        band = LEAK_RTOL * p_leak
+        if p > p_leak + band:
+            s.phase, s.leak_steady = LEAKING, False
+        elif p >= p_leak - band and p > 0.0:
+            s.phase, s.leak_steady = LEAKING, True
+        else:
+            s.phase, s.leak_steady = FILLING, False
 
     def _external_phase(self) -> int:
         s, inputs = self.state, self.inputs
@@ -535,6 +569,7 @@ class Micturition:
                 P_max=s.P_max,
                 lambda_V=lam,
                 lambda_m_V=lam / b.lambda_Rm,
+                t_end=s.t_ref + tau,
                 **s.onset,
             )
         )

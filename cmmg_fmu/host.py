@@ -1,0 +1,83 @@
+"""A host for one FMU instance on fmpy's FMU2Slave: access by variable name, state rollback."""
+
+from __future__ import annotations
+
+import shutil
+from collections.abc import Iterable
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+
+class FMUHost:
+    """One instantiated co-simulation FMU, reused for a whole run (fmpy users report crashes
+    after thousands of instantiations: fmpy issues #110, #608)."""
+
+    def __init__(self, fmu_path: str | Path, instance_name: str = "cmmg"):
+        self.md = read_model_description(str(fmu_path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.type = {v.name: v.type for v in self.md.modelVariables}
+        self._unzip = extract(str(fmu_path))
+        self.slave = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=self._unzip,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        self.slave.instantiate()
+        self.t = 0.0
+
+    def start(self, values: dict[str, float | bool], start_time: float = 0.0) -> None:
+        """Set parameters and inputs in initialisation mode and enter step mode."""
+        self.slave.setupExperiment(startTime=start_time)
+        self.slave.enterInitializationMode()
+        self.set(values)
+        self.slave.exitInitializationMode()
+        self.t = start_time
+
+    def set(self, values: dict[str, float | bool]) -> None:
+        """Set variables by name (Real and Boolean)."""
+        reals = {k: v for k, v in values.items() if self.type[k] == "Real"}
+        bools = {k: v for k, v in values.items() if self.type[k] == "Boolean"}
+        if reals:
+            self.slave.setReal([self.vr[k] for k in reals], [float(v) for v in reals.values()])
+        if bools:
+            self.slave.setBoolean([self.vr[k] for k in bools], [bool(v) for v in bools.values()])
+
+    def get(self, names: Iterable[str]) -> dict[str, float]:
+        """Values of Real variables by name."""
+        names = list(names)
+        return dict(zip(names, self.slave.getReal([self.vr[n] for n in names]), strict=True))
+
+    def get_int(self, name: str) -> int:
+        return self.slave.getInteger([self.vr[name]])[0]
+
+    def get_bool(self, name: str) -> bool:
+        return bool(self.slave.getBoolean([self.vr[name]])[0])
+
+    def step(self, h: float) -> None:
+        self.slave.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
+        self.t += h
+
+    def save(self):
+        """An opaque saved state (time included); free it with ``free_state``."""
+        return self.slave.getFMUstate(), self.t
+
+    def restore(self, saved) -> None:
+        state, self.t = saved
+        self.slave.setFMUstate(state)
+
+    def free_state(self, saved) -> None:
+        self.slave.freeFMUstate(saved[0])
+
+    def close(self) -> None:
+        """Terminate and free the instance and remove the extracted files."""
+        try:
+            self.slave.terminate()
+        except FMICallException:
+            pass  # an instance in the error state cannot terminate; it is freed all the same
+        finally:
+            self.slave.freeInstance()
+            shutil.rmtree(self._unzip, ignore_errors=True)

@@ -1,0 +1,257 @@
+"""The growth and remodelling master: drives CMMGBladder.fmu void by void through fmpy.
+
+One FMU instance runs the micturition cycle in real time t (s). After each completed void the
+master reads the void's metrics and the stretches at its onset (kappa_F), integrates the G&R
+laws over the time since the last update (tau = t / time unit), and sets the new recruitment
+stretches, lambda_Rm and m_smc on the FMU's tunable parameters before the next fill. While the
+bladder cannot void (after a failed contraction, and while leaking) it advances G&R on its own
+steps from the current state, which is then kappa_F (MODEL_NOTES 8).
+
+To stop exactly at the end of a void the master steps ahead, and when a void completed within
+the step it rolls the FMU back (getFMUstate/setFMUstate) and steps to ``last_void.t_end``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .host import FMUHost
+from .parameters import get as get_parameter_set
+from .parameters.sham import DEPOSITION
+from .physics.growth import (
+    Drivers,
+    GrowthLaw,
+    GRState,
+    Homeostasis,
+    evolve,
+    fibre_stretches,
+    state_from_values,
+    with_state,
+)
+from .physics.membrane import LAYER_NAMES, bladder_mass, volumetric_growth
+from .physics.micturition import LEAKING
+from .scenario import Scenario
+
+DAY = 86400.0
+ML = 1e-6
+SHAM_MASS = 0.11e-3  # kg, Table 2 sham mean
+VOID_KEYS = (
+    "volume", "residual", "duration", "Q_max", "Q_mean", "P_max", "P_fill_max",
+    "lambda_F", "lambda_V", "lambda_m_F", "lambda_m_V", "t_trigger", "t_end",
+)  # fmt: skip
+TRACE_KEYS = ("P", "Q", "V", "S")
+FINE_STEP = 0.05  # s, host step of traced voids
+MIN_CHUNK = 60.0  # s
+
+
+@dataclass
+class RunResult:
+    """Rows (one per void and per leaky G&R step), traced voids, and the values used."""
+
+    scenario: Scenario
+    values: dict
+    rows: list[dict] = field(default_factory=list)
+    traces: dict[float, list[dict]] = field(default_factory=dict)
+    reference: Homeostasis | None = None
+
+
+def growth_law(scenario: Scenario, values: dict) -> GrowthLaw:
+    """The G&R law of a scenario, with the parameter set's set points."""
+    return GrowthLaw(
+        alpha_c=scenario.alpha_c,
+        alpha_m=scenario.alpha_m,
+        beta_m=scenario.beta_m,
+        deposition=DEPOSITION,
+        lambda_m_h=values["lambda_m_h"],
+        law=scenario.growth_law,
+        time_unit=scenario.time_unit_days * DAY,
+    )
+
+
+def run(
+    scenario: Scenario,
+    fmu_path: str | Path,
+    progress: Callable[[float], None] | None = None,
+) -> RunResult:
+    """Run a scenario through the FMU; ``progress(days_done)`` is called as time advances."""
+    values = get_parameter_set(scenario.parameters).values() | scenario.overrides
+    host = FMUHost(fmu_path, instance_name=scenario.name)
+    try:
+        return _Run(scenario, values, host, progress).go()
+    finally:
+        host.close()
+
+
+class _Run:
+    def __init__(self, scenario: Scenario, values: dict, host: FMUHost, progress):
+        self.sc, self.values, self.host = scenario, values, host
+        self.progress = progress or (lambda _days: None)
+        self.law = growth_law(scenario, values)
+        self.state: GRState = state_from_values(values)
+        self.result = RunResult(scenario, values)
+        self.t_obstruct = scenario.sham_days * DAY
+        self.t_end = self.t_obstruct + scenario.days * DAY
+        self.t_update = 0.0
+        self.chunk = DAY
+        self.last_trigger = math.nan
+        self.obstructed = False
+        self.pending_traces = sorted(scenario.trace_days)
+
+    # ---------------------------------------------------------------------- main loop
+    def go(self) -> RunResult:
+        self.host.start(self.values)
+        while self.host.t < self.t_end - 1e-6:
+            self._maybe_obstruct()
+            h = min(self.chunk, self.t_end - self.host.t, self._time_to_obstruction())
+            self._advance(h)
+            self.progress(self.host.t / DAY)
+        return self.result
+
+    def _time_to_obstruction(self) -> float:
+        if self.obstructed or self.sc.obstruction is None:
+            return math.inf
+        return max(self.t_obstruct - self.host.t, MIN_CHUNK)
+
+    def _maybe_obstruct(self) -> None:
+        if self.obstructed or self.host.t < self.t_obstruct - 1e-6:
+            return
+        self.obstructed = True
+        if self.sc.obstruction is not None:
+            self.host.set(self.sc.obstruction)
+
+    def _advance(self, h: float) -> None:
+        host = self.host
+        saved = host.save()
+        count = host.get_int("cycle_count")
+        host.step(h)
+        done = host.get_int("cycle_count") - count
+        if done == 0:
+            host.free_state(saved)
+            if not host.get_bool("can_void") or host.get_int("phase") == LEAKING:
+                self._leaky_update()
+            return
+        if done > 1:  # more than one void in the step: retry with a shorter one
+            host.restore(saved)
+            host.free_state(saved)
+            self.chunk = max(h / 4.0, MIN_CHUNK)
+            return
+        t_end = host.get(["last_void.t_end"])["last_void.t_end"]
+        t_trigger = host.get(["last_void.t_trigger"])["last_void.t_trigger"]
+        host.restore(saved)
+        host.free_state(saved)
+        trace = self._trace_due(t_trigger)
+        if trace is not None:
+            self._record_trace(trace, t_trigger, t_end)
+        else:
+            host.step(t_end - host.t + 1e-6)
+        self._void_update(t_trigger)
+
+    # ---------------------------------------------------------------------- G&R updates
+    def _tau_days(self) -> float:
+        return (self.host.t - self.t_obstruct) / DAY
+
+    def _void_update(self, t_trigger: float) -> None:
+        v = self.host.get(f"last_void.{k}" for k in VOID_KEYS)
+        void = {k: v[f"last_void.{k}"] for k in VOID_KEYS}
+        drivers = Drivers(
+            lambda_F=void["lambda_F"],
+            void_volume=void["volume"],
+            Q_mean=void["Q_mean"],
+            contractile_range=void["lambda_m_F"] - void["lambda_m_V"],
+        )
+        if self.result.reference is None or not self.obstructed:
+            self.result.reference = Homeostasis(
+                drivers.void_volume, drivers.Q_mean, drivers.contractile_range
+            )
+        self._evolve(drivers)
+        if not math.isnan(self.last_trigger):
+            self.chunk = max(1.5 * (t_trigger - self.last_trigger), MIN_CHUNK)
+        self.last_trigger = t_trigger
+        self._row("void", void)
+
+    def _leaky_update(self) -> None:
+        lam = self.host.get(["lambda"])["lambda"]
+        self._evolve(Drivers(lambda_F=lam))
+        self.chunk = self.sc.leaky_step_hours * 3600.0
+        out = self.host.get(["V", "P", "lambda_m"])
+        self._row(
+            "leaky",
+            {
+                "lambda_F": lam,
+                "residual": out["V"],
+                "P_max": out["P"],
+                "lambda_m_F": out["lambda_m"],
+            },
+        )
+
+    def _evolve(self, drivers: Drivers) -> None:
+        dtau = (self.host.t - self.t_update) / self.law.time_unit
+        self.t_update = self.host.t
+        if self.result.reference is None:
+            return
+        self.state = evolve(self.state, self.law, drivers, self.result.reference, dtau)
+        tunables = with_state({}, self.state)
+        self.host.set(tunables)
+
+    def _row(self, phase: str, void: dict) -> None:
+        lam_F = void["lambda_F"]
+        R_0 = self.values["R_0"]
+        growth = volumetric_growth(self.state.m_smc)
+        row = {
+            "tau_days": self._tau_days(),
+            "phase": phase,
+            "void_volume_ml": void.get("volume", 0.0) / ML,
+            "residual_volume_ml": void.get("residual", 0.0) / ML,
+            "void_duration_s": void.get("duration", 0.0),
+            "Q_max_ml_s": void.get("Q_max", 0.0) / ML,
+            "Q_mean_ml_s": void.get("Q_mean", 0.0) / ML,
+            "P_max_Pa": void.get("P_max", 0.0),
+            "P_fill_max_Pa": void.get("P_fill_max", 0.0),
+            "R_F_mm": R_0 * lam_F * 1e3,
+            "R_V_mm": R_0 * void.get("lambda_V", lam_F) * 1e3,
+            "lambda_m_F": void.get("lambda_m_F", 0.0),
+            "lambda_m_V": void.get("lambda_m_V", void.get("lambda_m_F", 0.0)),
+            "m_smc": self.state.m_smc,
+            "lambda_Rm": self.state.lambda_Rm,
+            "thickness_mm": growth * self.values["H_0"] / lam_F**2 * 1e3,
+            "mass_g": bladder_mass(growth, SHAM_MASS) * 1e3,
+        }
+        for layer in LAYER_NAMES:
+            rc = self.state.lambda_Rc[layer]
+            for q, x in zip(("min", "mode", "max"), rc, strict=True):
+                row[f"lambda_Rc_{layer}_{q}"] = x
+            for q, x in zip(("max", "mode", "min"), fibre_stretches(lam_F, rc), strict=True):
+                row[f"lambda_c_{layer}_{q}"] = x
+        self.result.rows.append(row)
+
+    # ---------------------------------------------------------------------- traces
+    def _trace_due(self, t_trigger: float) -> float | None:
+        if not self.pending_traces:
+            return None
+        day = self.pending_traces[0]
+        if (t_trigger - self.t_obstruct) / DAY >= day:
+            self.pending_traces.pop(0)
+            return day
+        return None
+
+    def _record_trace(self, day: float, t_trigger: float, t_end: float) -> None:
+        """Step finely through the void (and coarsely through the fill before it)."""
+        host, trace = self.host, []
+        t_fill = t_trigger - 1.0 - host.t
+        for _ in range(40 if t_fill > 0.0 else 0):
+            host.step(t_fill / 40.0)
+            trace.append(self._sample())
+        while host.t < t_end + 2.0:
+            host.step(FINE_STEP)
+            trace.append(self._sample())
+        for k in trace:
+            k["time"] -= t_trigger
+        self.result.traces[day] = trace
+
+    def _sample(self) -> dict:
+        out = self.host.get(TRACE_KEYS)
+        out["time"] = self.host.t
+        return out

@@ -1,0 +1,182 @@
+"""Growth and remodelling laws of the CMMG model (Section 2.5, Eqs. 15-22, 26-27).
+
+The G&R state is the collagen recruitment stretches of each layer, the SMC recruitment stretch
+lambda_Rm and the SMC mass density m_smc. Between two updates (one void cycle, or one step of
+the leaky phase) the drivers are frozen at their values in the voiding configuration kappa_F
+(the onset of the last void, or the leaky state) and the laws are integrated exactly over the
+interval with solve_ivp. ``tau`` is measured in the unit of the rates (``GrowthLaw.time_unit``
+seconds per unit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from scipy.integrate import solve_ivp
+
+from .membrane import LAYER_NAMES
+
+GROWTH_LAWS = ("GF1", "GF2", "GF3")
+
+
+@dataclass(frozen=True)
+class GrowthLaw:
+    """Rates, set points and the growth hypothesis.
+
+    ``alpha_c``, ``alpha_m``, ``beta_m`` are rates per time unit (Eqs. 15-17, 19, 20-22);
+    ``deposition`` maps a layer to its homeostatic fibre stretches (min, mode, max) (Table 6);
+    ``law`` is GF1 (volume voided), GF2 (mean flow) or GF3 (contractile range).
+    """
+
+    alpha_c: float
+    alpha_m: float
+    beta_m: float
+    deposition: dict[str, tuple[float, float, float]]
+    lambda_m_h: float
+    law: str = "GF1"
+    time_unit: float = 7 * 86400.0  # s per unit of tau
+
+    def __post_init__(self) -> None:
+        if self.law not in GROWTH_LAWS:
+            raise ValueError(f"growth law {self.law!r} is not one of {', '.join(GROWTH_LAWS)}")
+
+
+@dataclass(frozen=True)
+class Drivers:
+    """What the laws see from one cycle: the state at kappa_F and the void's metrics.
+
+    ``lambda_F`` tissue stretch at kappa_F; ``void_volume`` m3, ``Q_mean`` m3/s and
+    ``contractile_range`` (lambda_m^F - lambda_m^V) of the void, all zero in the leaky phase.
+    """
+
+    lambda_F: float
+    void_volume: float = 0.0
+    Q_mean: float = 0.0
+    contractile_range: float = 0.0
+
+
+@dataclass(frozen=True)
+class Homeostasis:
+    """The tau = 0 set points of Eqs. 20-22, taken from the last sham void."""
+
+    void_volume: float
+    Q_mean: float
+    contractile_range: float
+
+
+@dataclass(frozen=True)
+class GRState:
+    """The evolving variables: recruitment stretches (min, mode, max) per layer, lambda_Rm,
+    m_smc."""
+
+    lambda_Rc: dict[str, tuple[float, float, float]] = field(default_factory=dict)
+    lambda_Rm: float = 1.0
+    m_smc: float = 1.0
+
+    def as_vector(self) -> list[float]:
+        return [x for layer in LAYER_NAMES for x in self.lambda_Rc[layer]] + [
+            self.lambda_Rm,
+            self.m_smc,
+        ]
+
+    @classmethod
+    def from_vector(cls, y) -> GRState:
+        y = [float(x) for x in y]
+        rc = {layer: tuple(y[3 * i : 3 * i + 3]) for i, layer in enumerate(LAYER_NAMES)}
+        return cls(rc, y[9], y[10])
+
+
+def fibre_stretches(lambda_F: float, lambda_Rc: tuple[float, float, float]) -> tuple:
+    """(max, mode, min) fibre stretches at kappa_F from (min, mode, max) recruitment (Eq. 18)."""
+    r_min, r_mode, r_max = lambda_Rc
+    return (lambda_F / r_min, lambda_F / r_mode, lambda_F / r_max)
+
+
+def growth_signal(law: GrowthLaw, drivers: Drivers, reference: Homeostasis) -> float:
+    """The relative deficit that drives SMC growth, (X0 - X) / X0 (Eqs. 20, 21, 22)."""
+    if law.law == "GF1":
+        x0, x = reference.void_volume, drivers.void_volume
+    elif law.law == "GF2":
+        x0, x = reference.Q_mean, drivers.Q_mean
+    else:
+        x0, x = reference.contractile_range, drivers.contractile_range
+    return (x0 - x) / x0
+
+
+def rates(y, law: GrowthLaw, drivers: Drivers, signal: float) -> list[float]:
+    """d/dtau of the G&R vector (layout of ``GRState.as_vector``) at frozen drivers.
+
+    Eqs. 15-17 are printed with shuffled indices (MODEL_NOTES 7); we follow Eq. 18's intent:
+    lambda_Rc^min moves with the largest fibre stretch lambda_c^max = lambda_F / lambda_Rc^min
+    towards lambda_c,h^max, mode with mode, and lambda_Rc^max with lambda_c^min towards
+    lambda_c,h^min, each normalised by its set point.
+    """
+    lam_F = drivers.lambda_F
+    out = []
+    for i, layer in enumerate(LAYER_NAMES):
+        h_min, h_mode, h_max = law.deposition[layer]
+        r_min, r_mode, r_max = y[3 * i : 3 * i + 3]
+        out += [
+            law.alpha_c * (lam_F / r_min - h_max) / h_max,
+            law.alpha_c * (lam_F / r_mode - h_mode) / h_mode,
+            law.alpha_c * (lam_F / r_max - h_min) / h_min,
+        ]
+    lam_Rm, m_smc = y[9], y[10]
+    out.append(law.alpha_m * (lam_F / lam_Rm - law.lambda_m_h) / law.lambda_m_h)  # Eq. 19
+    out.append(law.beta_m * m_smc * signal)  # Eqs. 20-22
+    return out
+
+
+def evolve(
+    state: GRState,
+    law: GrowthLaw,
+    drivers: Drivers,
+    reference: Homeostasis,
+    dtau: float,
+    rtol: float = 1e-10,
+) -> GRState:
+    """Integrate the G&R laws over ``dtau`` (in the law's time unit) at frozen drivers."""
+    if dtau <= 0.0:
+        return state
+    signal = growth_signal(law, drivers, reference)
+    sol = solve_ivp(
+        lambda _t, y: rates(y, law, drivers, signal),
+        (0.0, dtau),
+        state.as_vector(),
+        method="RK45",
+        rtol=rtol,
+        atol=rtol,
+    )
+    if not sol.success:
+        raise RuntimeError(f"G&R integration failed over dtau = {dtau}: {sol.message}")
+    return GRState.from_vector(sol.y[:, -1])
+
+
+def initial_state(
+    lambda_F: float, deposition: dict[str, tuple[float, float, float]], lambda_m_h: float
+) -> GRState:
+    """Homeostatic G&R state for a bladder filled to lambda_F (Eq. 18, Appendix B)."""
+    rc = {
+        layer: (lambda_F / d[2], lambda_F / d[1], lambda_F / d[0])
+        for layer, d in deposition.items()
+    }
+    return GRState(rc, lambda_F / lambda_m_h, 1.0)
+
+
+def with_state(values: dict, state: GRState) -> dict:
+    """FMU parameter values with the G&R state written in (names of the FMU interface)."""
+    new = dict(values)
+    for layer in LAYER_NAMES:
+        for q, x in zip(("min", "mode", "max"), state.lambda_Rc[layer], strict=True):
+            new[f"lambda_Rc_{layer}_{q}"] = x
+    new["lambda_Rm"], new["m_smc"] = state.lambda_Rm, state.m_smc
+    return new
+
+
+def state_from_values(values: dict) -> GRState:
+    """The G&R state held in a dict of FMU parameter values."""
+    rc = {
+        layer: tuple(values[f"lambda_Rc_{layer}_{q}"] for q in ("min", "mode", "max"))
+        for layer in LAYER_NAMES
+    }
+    return GRState(rc, values["lambda_Rm"], values["m_smc"])

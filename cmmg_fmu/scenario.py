@@ -1,0 +1,198 @@
+"""Scenario files (TOML): what to simulate, validated key by key.
+
+Unknown keys and bad values are refused with the file, the key and what is allowed. Nothing in
+a file is executed; paths would resolve relative to the file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .parameters import get as get_parameter_set
+from .physics.growth import GROWTH_LAWS
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be run; the message names the file and the key."""
+
+
+def _positive(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def _non_negative(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
+
+
+# table -> key -> (check, what is allowed, default; None = required)
+SCHEMA: dict[str, dict[str, tuple]] = {
+    "": {
+        "name": (lambda x: isinstance(x, str) and x != "", "a non-empty string", None),
+        "description": (lambda x: isinstance(x, str), "a string", ""),
+        "parameter_set": (
+            lambda x: isinstance(x, str),
+            "a parameter set name, e.g. 'sham'",
+            "sham",
+        ),
+    },
+    "protocol": {
+        "sham_days": (_non_negative, "a number of days >= 0", 7.0),
+        "days": (_positive, "a number of days > 0", 56.0),
+    },
+    "obstruction": {
+        "P_c": (_non_negative, "a cut-off pressure in Pa >= 0", None),
+        "alpha": (_positive, "a urethral resistance in Pa.s/m3 > 0", None),
+    },
+    "growth": {
+        "law": (lambda x: x in GROWTH_LAWS, f"one of {', '.join(GROWTH_LAWS)}", "GF1"),
+        "alpha_c": (_non_negative, "a rate >= 0 per time unit", None),
+        "alpha_m": (_non_negative, "a rate >= 0 per time unit", None),
+        "beta_m": (_non_negative, "a rate >= 0 per time unit", None),
+        "time_unit_days": (_positive, "days per time unit of the rates, > 0", 7.0),
+    },
+    "output": {
+        "leaky_step_hours": (_positive, "hours > 0", 1.0),
+        "trace_days": (
+            lambda x: isinstance(x, list) and all(_non_negative(d) for d in x),
+            "a list of days >= 0 after tau = 0",
+            [0.0, 7.0, 14.0, 28.0, 56.0],
+        ),
+        "figures": (lambda x: isinstance(x, bool), "true or false", True),
+    },
+}
+#: [parameters] holds overrides of the parameter set's values (SI units).
+TABLES = ("protocol", "obstruction", "growth", "output", "parameters")
+
+
+@dataclass
+class Scenario:
+    """A validated scenario. Units: days, Pa, Pa.s/m3; rates per ``time_unit_days``."""
+
+    name: str
+    description: str
+    parameters: str
+    sham_days: float
+    days: float
+    growth_law: str
+    alpha_c: float
+    alpha_m: float
+    beta_m: float
+    time_unit_days: float
+    leaky_step_hours: float
+    trace_days: list[float]
+    figures: bool
+    obstruction: dict[str, float] | None = None
+    overrides: dict[str, float] = field(default_factory=dict)
+    source: str = ""
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such scenario file") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
+    return from_dict(data, str(path))
+
+
+def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
+    """Validate a scenario given as a dict (the parsed TOML)."""
+    allowed_top = set(SCHEMA[""]) | set(TABLES)
+    for key in data:
+        if key not in allowed_top:
+            raise ScenarioError(
+                f"{source}: unknown key {key!r}; allowed: {', '.join(sorted(allowed_top))}"
+            )
+    values: dict = {}
+    for table, keys in SCHEMA.items():
+        section = data if table == "" else data.get(table, {})
+        if table and not isinstance(section, dict):
+            raise ScenarioError(f"{source}: [{table}] must be a table")
+        if table == "obstruction" and table not in data:
+            continue
+        for key in section:
+            if key not in keys and not (table == "" and key in TABLES):
+                raise ScenarioError(
+                    f"{source}: unknown key {_name(table, key)!r}; allowed: {', '.join(keys)}"
+                )
+        for key, (check, allowed, default) in keys.items():
+            if key not in section:
+                if default is None:
+                    raise ScenarioError(f"{source}: missing key {_name(table, key)!r} ({allowed})")
+                values[_name(table, key)] = default
+                continue
+            value = section[key]
+            if not check(value):
+                raise ScenarioError(
+                    f"{source}: {_name(table, key)} = {value!r} is not allowed; expected {allowed}"
+                )
+            values[_name(table, key)] = value
+    overrides = data.get("parameters", {})
+    if not isinstance(overrides, dict):
+        raise ScenarioError(f"{source}: [parameters] must be a table of parameter values")
+    parameter_set = values["parameter_set"]
+    _check_parameter_set(parameter_set, overrides, source)
+    return Scenario(
+        name=values["name"],
+        description=values["description"],
+        parameters=parameter_set,
+        sham_days=float(values["protocol.sham_days"]),
+        days=float(values["protocol.days"]),
+        growth_law=values["growth.law"],
+        alpha_c=float(values["growth.alpha_c"]),
+        alpha_m=float(values["growth.alpha_m"]),
+        beta_m=float(values["growth.beta_m"]),
+        time_unit_days=float(values["growth.time_unit_days"]),
+        leaky_step_hours=float(values["output.leaky_step_hours"]),
+        trace_days=[float(d) for d in values["output.trace_days"]],
+        figures=values["output.figures"],
+        obstruction=(
+            {"P_c": float(values["obstruction.P_c"]), "alpha": float(values["obstruction.alpha"])}
+            if "obstruction" in data
+            else None
+        ),
+        overrides={k: float(v) for k, v in overrides.items()},
+        source=source,
+    )
+
+
+def _name(table: str, key: str) -> str:
+    return f"{table}.{key}" if table else key
+
+
+def _check_parameter_set(name: str, overrides: dict, source: str) -> None:
+    try:
+        pset = get_parameter_set(name)
+    except KeyError as err:
+        raise ScenarioError(f"{source}: parameter_set = {name!r}: {err.args[0]}") from None
+    for key, value in overrides.items():
+        if key not in pset:
+            raise ScenarioError(
+                f"{source}: unknown key 'parameters.{key}'; allowed: the "
+                f"parameters of set {name!r} ({', '.join(sorted(pset))})"
+            )
+        if not _non_negative(value):
+            raise ScenarioError(
+                f"{source}: parameters.{key} = {value!r} is not allowed; "
+                "expected a number >= 0 in SI units"
+            )
+
+
+def listing(directory: str | Path = "scenarios") -> dict[str, str]:
+    """Name -> description of the scenario files in ``directory``."""
+    out = {}
+    for p in sorted(Path(directory).glob("*.toml")):
+        try:
+            out[p.name] = load(p).description
+        except ScenarioError as err:
+            out[p.name] = f"(invalid: {err})"
+    return out
