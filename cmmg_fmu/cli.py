@@ -47,6 +47,62 @@ def _sham(args) -> int:
     return 0
 
 
+def _run(args) -> int:
+    from tqdm import tqdm
+
+    from fmu_build import build_fmu
+
+    from . import master, report, scenario
+
+    try:
+        sc = scenario.load(args.scenario)
+    except scenario.ScenarioError as err:
+        print(f"cmmg run: {err}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    fmu = Path(args.fmu) if args.fmu else build_fmu(out.parent / ".fmu")
+    total = sc.sham_days + sc.days
+    with tqdm(total=round(total, 3), unit="day", desc=sc.name) as bar:
+
+        def progress(days: float) -> None:
+            bar.update(round(min(days, total), 3) - bar.n)
+
+        result = master.run(sc, fmu, progress=progress)
+    report.write_results(result, out)
+    print(f"{len(result.rows)} rows; results in {out}")
+    for row in report.target_table(result.rows, sc.obstruction is not None):
+        if row["this_run"] is None:
+            continue
+        band = "" if row["inside_band"] is None else ("inside" if row["inside_band"] else "OUTSIDE")
+        exp = (
+            ""
+            if row["experiment_mean"] is None
+            else (f"{row['experiment_mean']:g} +- {row['experiment_sd'] or 0:g}")
+        )
+        print(f"  {row['when']:<8} {row['quantity']:<26} {row['this_run']:9.4g}  {exp:<16} {band}")
+    return 0
+
+
+def _scenarios(args) -> int:
+    from .scenario import listing
+
+    for name, description in listing(args.dir).items():
+        print(f"{name:<16} {description}")
+    return 0
+
+
+def _compare(args) -> int:
+    from .figures import compare_growth_laws
+    from .report import read_cycles
+
+    runs = {Path(d).name: read_cycles(Path(d) / "cycles.csv") for d in args.runs}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    compare_growth_laws(runs, out / "growth_laws.png")
+    print(f"figure written to {out / 'growth_laws.png'}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="cmmg", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -64,6 +120,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=12.0, help="void duration in s (12)")
     p.add_argument("--parameters", default="sham", help="parameter set (default: sham)")
     p.set_defaults(func=_calibrate_alpha)
+
+    p = sub.add_parser("run", help="run a G&R scenario through the FMU")
+    p.add_argument("scenario", help="scenario file (TOML), e.g. scenarios/boo_gf1.toml")
+    p.add_argument("--out", required=True, help="result directory")
+    p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
+    p.set_defaults(func=_run)
+
+    p = sub.add_parser("scenarios", help="list the scenario files of a directory")
+    p.add_argument("--dir", default="scenarios", help="directory (default: scenarios)")
+    p.set_defaults(func=_scenarios)
+
+    p = sub.add_parser("compare", help="plot runs side by side (e.g. GF1, GF2, GF3)")
+    p.add_argument("runs", nargs="+", help="result directories of cmmg run")
+    p.add_argument("--out", required=True, help="directory for the figure")
+    p.set_defaults(func=_compare)
 
     args = parser.parse_args(argv)
     return args.func(args)

@@ -1,0 +1,129 @@
+"""Results of a G&R run: cycles.csv, summary.json and figures, written atomically."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import platform
+import shutil
+import tempfile
+from importlib import metadata
+from pathlib import Path
+
+from . import __version__
+from .master import RunResult
+
+#: MODEL_NOTES' target table: key -> (label, sham mean, sd, paper sham, BOO mean, sd, paper BOO)
+TARGETS = {
+    "void_volume_ml": ("void volume (ml)", 0.84, 0.03, 0.84, 0.82, 0.12, 0.84),
+    "residual_volume_ml": ("residual volume (ml)", 0.02, 0.008, 0.02, 1.2, 0.23, 1.18),
+    "void_duration_s": ("void duration (s)", 12.0, 0.4, 12.0, 45.0, 5.0, 45.0),
+    "P_fill_max_Pa": ("max filling pressure (Pa)", 300.0, 80.0, None, 280.0, 70.0, None),
+    "P_max_Pa": ("max void pressure (Pa)", 3900.0, 220.0, 3900.0, 8900.0, 640.0, 9000.0),
+    "mass_g": ("bladder mass (g)", 0.11, 0.005, None, 0.35, 0.041, 0.45),
+    "R_F_mm": ("filled radius (mm)", 5.9, None, 6.0, None, None, 7.8),
+}
+
+
+def void_at(rows: list[dict], day: float) -> dict | None:
+    """The first void at or after ``day`` (tau, days), else the last void before it."""
+    voids = [r for r in rows if r["phase"] == "void"]
+    later = [r for r in voids if r["tau_days"] >= day]
+    if later:
+        return later[0]
+    return voids[-1] if voids else None
+
+
+def target_table(rows: list[dict], obstructed: bool) -> list[dict]:
+    """The target table at tau = 0 (last void before it) and at 4 weeks."""
+    before = [r for r in rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
+    at0 = before[-1] if before else void_at(rows, 0.0)
+    at28 = void_at(rows, 28.0)
+    table = []
+    for key, (label, m0, sd0, p0, m4, sd4, p4) in TARGETS.items():
+        if not obstructed:
+            m4, sd4, p4 = m0, sd0, p0
+        for when, row, mean, sd, paper in (
+            ("tau = 0", at0, m0, sd0, p0),
+            ("4 weeks", at28, m4, sd4, p4),
+        ):
+            value = None if row is None else row[key]
+            inside = (
+                None if (value is None or mean is None or sd is None) else (abs(value - mean) <= sd)
+            )
+            table.append(
+                {
+                    "quantity": label,
+                    "when": when,
+                    "experiment_mean": mean,
+                    "experiment_sd": sd,
+                    "paper_model": paper,
+                    "this_run": value,
+                    "inside_band": inside,
+                }
+            )
+    return table
+
+
+def versions() -> dict[str, str]:
+    out = {"cmmg-fmu": __version__, "python": platform.python_version()}
+    for pkg in ("pythonfmu", "fmpy", "numpy", "scipy", "matplotlib"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "not installed"
+    return out
+
+
+def write_results(result: RunResult, out_dir: str | Path) -> Path:
+    """Write everything into a temporary directory, then move it to ``out_dir``.
+
+    An interrupted run never leaves a half-written result that looks finished; an existing
+    ``out_dir`` is kept as ``out_dir.previous`` until the new one is in place.
+    """
+    out_dir = Path(out_dir)
+    out_dir.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=out_dir.parent))
+    try:
+        _write_csv(tmp / "cycles.csv", result.rows)
+        summary = {
+            "scenario": result.scenario.to_dict(),
+            "parameters": result.values,
+            "versions": versions(),
+            "targets": target_table(result.rows, result.scenario.obstruction is not None),
+        }
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
+        traces = {str(day): trace for day, trace in result.traces.items()}
+        (tmp / "traces.json").write_text(json.dumps(traces))
+        if result.scenario.figures:
+            from .figures import run_figures
+
+            run_figures(result, tmp)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if out_dir.exists():
+        backup = out_dir.with_name(out_dir.name + ".previous")
+        shutil.rmtree(backup, ignore_errors=True)
+        os.replace(out_dir, backup)
+    os.replace(tmp, out_dir)
+    return out_dir
+
+
+def read_cycles(path: str | Path) -> list[dict]:
+    """Rows of a cycles.csv with numbers parsed."""
+    with open(path, newline="") as f:
+        return [
+            {k: (v if k == "phase" else float(v)) for k, v in row.items()}
+            for row in csv.DictReader(f)
+        ]
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        if not rows:
+            return
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
