@@ -83,6 +83,43 @@ def _run(args) -> int:
     return 0
 
 
+def _calibrate_gr(args) -> int:
+    import json
+
+    from fmu_build import build_fmu
+
+    from . import gr_calibration, scenario
+    from .report import target_table
+
+    sc = scenario.load(args.scenario)
+    fmu = Path(args.fmu) if args.fmu else build_fmu(Path(args.out).parent / ".fmu")
+    print(f"fitting the G&R time unit and alpha_BOO of {sc.name} (brentq, full FMU runs)")
+    result = gr_calibration.fit(sc, fmu)
+    table = target_table(result.rows, True)
+    Path(args.out).write_text(
+        json.dumps(
+            {
+                "scenario": sc.source,
+                "time_unit_days": result.time_unit_days,
+                "alpha_BOO_Pa_s_per_m3": result.alpha_BOO,
+                "restored_day": result.restored_day,
+                "duration_4wk_s": result.duration_4wk,
+                "targets": table,
+            },
+            indent=2,
+        )
+    )
+    print(
+        f"time unit of alpha_c, alpha_m, beta_m: {result.time_unit_days:.3f} days; "
+        f"alpha_BOO = {result.alpha_BOO:.5g} Pa.s/m3 = {result.alpha_BOO / 1e6:.1f} Pa/(ml/s)"
+    )
+    print(
+        f"void volume restored on day {result.restored_day:.2f}; 4-week void "
+        f"{result.duration_4wk:.2f} s; written to {args.out}"
+    )
+    return 0
+
+
 def _scenarios(args) -> int:
     from .scenario import listing
 
@@ -126,6 +163,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="result directory")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
     p.set_defaults(func=_run)
+
+    p = sub.add_parser("calibrate-gr", help="fit the G&R time unit and alpha_BOO (timeline)")
+    p.add_argument("scenario", help="an obstruction scenario, e.g. scenarios/boo_gf1.toml")
+    p.add_argument("--out", default="gr_calibration.json", help="JSON file for the result")
+    p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
+    p.set_defaults(func=_calibrate_gr)
 
     p = sub.add_parser("scenarios", help="list the scenario files of a directory")
     p.add_argument("--dir", default="scenarios", help="directory (default: scenarios)")

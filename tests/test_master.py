@@ -3,7 +3,6 @@ the growth hypotheses."""
 
 from __future__ import annotations
 
-import statistics
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,6 +10,7 @@ import pytest
 
 from cmmg_fmu import master, scenario
 from cmmg_fmu.cli import main
+from cmmg_fmu.gr_calibration import restored_day
 from cmmg_fmu.report import void_at
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -67,43 +67,54 @@ def test_obstruction_makes_the_bladder_leaky_then_growth_restores_voiding(runs):
     assert voids[-1]["tau_days"] > 55.0
 
 
-def four_week_mean(rows, key):
-    """Mean over the voids of weeks 3-5 (the GF1 run alternates between two voids)."""
-    return statistics.mean(
-        r[key] for r in rows if r["phase"] == "void" and 21.0 <= r["tau_days"] <= 35.0
-    )
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "not reached with Table 6's rates read per week; measured at 4 weeks: void 0.69/1.05 ml "
-        "alternating, residual 0.33-0.70 ml, duration 22-53 s, R_F 6.9 mm (README, issue 3 note)"
-    ),
-)
 def test_boo_gf1_four_weeks_inside_table2_bands(runs):
-    rows = runs("boo_gf1")
-    r = void_at(rows, 28.0)
+    r = void_at(runs("boo_gf1"), 28.0)
     assert abs(r["void_volume_ml"] - 0.82) <= 0.12
     assert abs(r["residual_volume_ml"] - 1.2) <= 0.23
     assert abs(r["void_duration_s"] - 45.0) <= 5.0
     assert abs(r["P_max_Pa"] - 8900.0) <= 640.0
+    assert abs(r["P_fill_max_Pa"] - 280.0) <= 70.0
+    assert r["R_F_mm"] == pytest.approx(7.8, rel=0.05)  # the paper's model radius (Fig. 18)
 
 
-def test_gf2_and_gf3_void_more_than_gf1(runs):
-    gf1 = four_week_mean(runs("boo_gf1"), "void_volume_ml")
+def test_boo_gf1_timeline(runs):
+    """Section 4.2: leaky first; voiding back within a week; the void volume restored at about
+    2 weeks (the calibration target, Table 2's SD of 0.03 ml as tolerance); duration settled
+    by 4 weeks; collagen a protective sheath again (fibre stretches below 1) by 4 weeks."""
+    rows = runs("boo_gf1")
+    voids = [r for r in rows if r["phase"] == "void" and r["tau_days"] > 0.0]
+    assert 1.0 < voids[0]["tau_days"] < 7.0
+    assert restored_day(rows) == pytest.approx(14.0, abs=1.5)
+    assert void_at(rows, 14.0)["void_volume_ml"] == pytest.approx(0.84, abs=0.03)
+    d2, d4, d5 = (void_at(rows, d)["void_duration_s"] for d in (14.0, 28.0, 35.0))
+    assert d2 < 0.8 * d4 and d5 == pytest.approx(d4, rel=0.05)
+    r4 = void_at(rows, 28.0)
+    assert max(r4[f"lambda_c_{layer}_max"] for layer in ("LP", "AD")) < 1.0
+
+
+@pytest.mark.xfail(strict=True, reason="measured: peak flow falls by 62 %, the paper says ~75 %")
+def test_boo_gf1_peak_flow_falls_by_about_75_percent(runs):
+    rows = runs("boo_gf1")
+    fall = 1.0 - void_at(rows, 28.0)["Q_max_ml_s"] / void_at(rows, -0.5)["Q_max_ml_s"]
+    assert fall == pytest.approx(0.75, abs=0.05)
+
+
+def test_growth_hypotheses_ordering(runs):
+    """Section 4.3: same radius; GF2 and GF3 void more than GF1; GF3 needs the most SMC and
+    the highest pressure."""
+    at4 = {name: void_at(runs(name), 28.0) for name in ("boo_gf1", "boo_gf2", "boo_gf3")}
+    radii = [r["R_F_mm"] for r in at4.values()]
+    assert max(radii) == pytest.approx(min(radii), rel=0.01)
     for name in ("boo_gf2", "boo_gf3"):
-        assert four_week_mean(runs(name), "void_volume_ml") > gf1 * 1.1, name
+        assert at4[name]["void_volume_ml"] > 1.2 * at4["boo_gf1"]["void_volume_ml"], name
+    assert at4["boo_gf3"]["m_smc"] == max(r["m_smc"] for r in at4.values())
+    assert at4["boo_gf3"]["P_max_Pa"] == max(r["P_max_Pa"] for r in at4.values())
 
 
 def test_cmmg_run_writes_results_atomically(bladder_fmu, tmp_path, capsys):
     path = tmp_path / "short.toml"
-    text = (ROOT / "scenarios" / "boo_gf1.toml").read_text()
-    path.write_text(
-        text.replace("sham_days = 7.0", "sham_days = 2.0")
-        .replace("days = 56.0", "days = 3.0")
-        .replace("trace_days = [0.0, 7.0, 14.0, 28.0, 56.0]", "trace_days = [0.0]")
-    )
+    text = (ROOT / "scenarios" / "sham.toml").read_text()
+    path.write_text(text.replace("days = 56.0", "days = 3.0"))
     out = tmp_path / "results"
     assert main(["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu)]) == 0
     names = {p.name for p in out.iterdir()}
@@ -116,7 +127,6 @@ def test_cmmg_run_writes_results_atomically(bladder_fmu, tmp_path, capsys):
         "collagen.png",
         "pv_loop.png",
         "urodynamics.png",
-        "model_vs_experiment.png",
     } <= names
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     header = (out / "cycles.csv").read_text().splitlines()[0].split(",")

@@ -1,0 +1,80 @@
+"""Calibration of the G&R time scale and of alpha_BOO to the paper's timeline (Section 4.2).
+
+Table 6 gives alpha_c = 3.6, alpha_m = 40, beta_m = 5 without a time unit (MODEL_NOTES 6).
+We keep those numbers and fit their unit T (days), i.e. all three rates scaled together, so
+that the void volume is restored about 2 weeks after the obstruction; then alpha_BOO so that the
+void lasts 45 s at 4 weeks (Appendix B: 'determined by matching the experimental voiding
+duration'). Both are brentq root-finds through full G&R runs of the real FMU. P_c^BOO stays at
+Table 6's 8487 Pa. Everything else at 4 weeks is a prediction, reported against Table 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+from scipy.optimize import brentq
+
+from . import master
+from .report import void_at
+from .scenario import Scenario
+
+RESTORED_DAY = 14.0  # void volume restored at about 2 weeks (Section 4.2)
+DURATION_4WK = 45.0  # s, Table 2 BOO
+RESTORED_FRACTION = 0.95  # a void of at least 95 % of the sham void volume counts as restored
+
+
+@dataclass
+class Fit:
+    """The fitted time unit and alpha_BOO, and what the run reaches with them."""
+
+    time_unit_days: float
+    alpha_BOO: float
+    restored_day: float
+    duration_4wk: float
+    rows: list[dict]
+
+
+def restored_day(rows: list[dict], fraction: float = RESTORED_FRACTION) -> float:
+    """First day after the obstruction with a void of at least ``fraction`` of the sham one."""
+    sham = [r for r in rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
+    v0 = sham[-1]["void_volume_ml"]
+    for r in rows:
+        if r["phase"] == "void" and r["tau_days"] > 0.0 and r["void_volume_ml"] >= fraction * v0:
+            return r["tau_days"]
+    return float("inf")
+
+
+def _run(sc: Scenario, fmu: Path, unit: float, alpha: float) -> list[dict]:
+    obstruction = {"P_c": sc.obstruction["P_c"], "alpha": alpha}
+    case = replace(sc, time_unit_days=unit, obstruction=obstruction, trace_days=[], figures=False)
+    return master.run(case, fmu).rows
+
+
+def fit(
+    sc: Scenario,
+    fmu: str | Path,
+    unit_bracket: tuple[float, float] = (24.0, 48.0),
+    alpha_bracket: tuple[float, float] = (3e9, 3e10),
+    log=print,
+) -> Fit:
+    """Fit the rates' time unit, then alpha_BOO (see the module docstring)."""
+    if sc.obstruction is None:
+        raise ValueError(f"{sc.source}: calibration needs a scenario with an [obstruction]")
+    alpha = sc.obstruction["alpha"]
+
+    def miss_restored(unit: float) -> float:
+        day = restored_day(_run(sc, fmu, unit, alpha))
+        log(f"  time unit {unit:7.3f} d: void volume restored on day {day:.2f}")
+        return min(day, 1e3) - RESTORED_DAY
+
+    unit = brentq(miss_restored, *unit_bracket, xtol=0.05)
+
+    def miss_duration(a: float) -> float:
+        duration = void_at(_run(sc, fmu, unit, a), 28.0)["void_duration_s"]
+        log(f"  alpha_BOO {a / 1e6:9.1f} Pa/(ml/s): 4-week void lasts {duration:.2f} s")
+        return duration - DURATION_4WK
+
+    alpha = brentq(miss_duration, *alpha_bracket, xtol=1e7)
+    rows = _run(sc, fmu, unit, alpha)
+    return Fit(unit, alpha, restored_day(rows), void_at(rows, 28.0)["void_duration_s"], rows)
