@@ -60,7 +60,7 @@ def _run(args) -> int:
         print(f"cmmg run: {err}", file=sys.stderr)
         return 2
     out = Path(args.out)
-    fmu = Path(args.fmu) if args.fmu else build_fmu(out.parent / ".fmu")
+    fmu = Path(args.fmu) if args.fmu else build_fmu(out.parent / "fmu")
     total = sc.sham_days + sc.days
     with tqdm(total=round(total, 3), unit="day", desc=sc.name) as bar:
 
@@ -92,7 +92,7 @@ def _calibrate_gr(args) -> int:
     from .report import target_table
 
     sc = scenario.load(args.scenario)
-    fmu = Path(args.fmu) if args.fmu else build_fmu(Path(args.out).parent / ".fmu")
+    fmu = Path(args.fmu) if args.fmu else build_fmu(Path(args.out).parent / "fmu")
     print(f"fitting the G&R time unit and alpha_BOO of {sc.name} (brentq, full FMU runs)")
     result = gr_calibration.fit(sc, fmu)
     table = target_table(result.rows, True)

@@ -7,8 +7,9 @@ stretches, lambda_Rm and m_smc on the FMU's tunable parameters before the next f
 bladder cannot void (after a failed contraction, and while leaking) it advances G&R on its own
 steps from the current state, which is then kappa_F (MODEL_NOTES 8).
 
-To stop exactly at the end of a void the master steps ahead, and when a void completed within
-the step it rolls the FMU back (getFMUstate/setFMUstate) and steps to ``last_void.t_end``.
+The master never steps past an event of the cycle: it steps at most to the FMU's
+``t_next_event``, so a void's G&R update happens exactly at the end of its flow, and the
+result does not depend on how the master chunks time.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ from .physics.growth import (
     with_state,
 )
 from .physics.membrane import LAYER_NAMES, bladder_mass, volumetric_growth
-from .physics.micturition import LEAKING
+from .physics.micturition import FILLING, LEAKING
 from .scenario import Scenario
 
 DAY = 86400.0
@@ -99,6 +100,7 @@ class _Run:
         self.last_trigger = math.nan
         self.obstructed = False
         self.pending_traces = sorted(scenario.trace_days)
+        self._trace: list[dict] | None = None
 
     # ---------------------------------------------------------------------- main loop
     def go(self) -> RunResult:
@@ -124,38 +126,29 @@ class _Run:
 
     def _advance(self, h: float) -> None:
         host = self.host
-        saved = host.save()
+        t_next = host.get(["t_next_event"])["t_next_event"]
+        # at least a few ulps, so that a step that landed just short of an event crosses it
+        h = min(h, max(t_next - host.t, 4.0 * math.ulp(host.t)))
         count = host.get_int("cycle_count")
-        host.step(h)
-        done = host.get_int("cycle_count") - count
-        if done == 0:
-            host.free_state(saved)
-            if not host.get_bool("can_void") or host.get_int("phase") == LEAKING:
-                self._leaky_update()
-            return
-        if done > 1:  # more than one void in the step: retry with a shorter one
-            host.restore(saved)
-            host.free_state(saved)
-            self.chunk = max(h / 4.0, MIN_CHUNK)
-            return
-        t_end = host.get(["last_void.t_end"])["last_void.t_end"]
-        t_trigger = host.get(["last_void.t_trigger"])["last_void.t_trigger"]
-        host.restore(saved)
-        host.free_state(saved)
-        trace = self._trace_due(t_trigger)
-        if trace is not None:
-            self._record_trace(trace, t_trigger, t_end)
+        if self._trace_due():
+            self._traced_step(h)
         else:
-            host.step(t_end - host.t + 1e-6)
-        self._void_update(t_trigger)
+            host.step(h)
+        if host.get_int("cycle_count") > count:
+            self._void_update()
+        elif not host.get_bool("armed") or host.get_int("phase") == LEAKING:
+            self._leaky_update()
 
     # ---------------------------------------------------------------------- G&R updates
     def _tau_days(self) -> float:
         return (self.host.t - self.t_obstruct) / DAY
 
-    def _void_update(self, t_trigger: float) -> None:
+    def _void_update(self) -> None:
         v = self.host.get(f"last_void.{k}" for k in VOID_KEYS)
         void = {k: v[f"last_void.{k}"] for k in VOID_KEYS}
+        t_trigger = void["t_trigger"]
+        if self._trace is not None:
+            self._finish_trace(t_trigger)
         drivers = Drivers(
             lambda_F=void["lambda_F"],
             void_volume=void["volume"],
@@ -228,28 +221,33 @@ class _Run:
         self.result.rows.append(row)
 
     # ---------------------------------------------------------------------- traces
-    def _trace_due(self, t_trigger: float) -> float | None:
-        if not self.pending_traces:
-            return None
-        day = self.pending_traces[0]
-        if (t_trigger - self.t_obstruct) / DAY >= day:
-            self.pending_traces.pop(0)
-            return day
-        return None
+    def _trace_due(self) -> bool:
+        """A trace is recorded for the first void triggered on or after each trace day."""
+        if self._trace is not None:
+            return True
+        if self.pending_traces and self._tau_days() >= self.pending_traces[0]:
+            self._trace = []
+            return True
+        return False
 
-    def _record_trace(self, day: float, t_trigger: float, t_end: float) -> None:
-        """Step finely through the void (and coarsely through the fill before it)."""
-        host, trace = self.host, []
-        t_fill = t_trigger - 1.0 - host.t
-        for _ in range(40 if t_fill > 0.0 else 0):
-            host.step(t_fill / 40.0)
-            trace.append(self._sample())
-        while host.t < t_end + 2.0:
-            host.step(FINE_STEP)
-            trace.append(self._sample())
-        for k in trace:
-            k["time"] -= t_trigger
+    def _traced_step(self, h: float) -> None:
+        """Fill in 40 steps up to the next event, step finely through an episode."""
+        host = self.host
+        if host.get_int("phase") in (FILLING, LEAKING):
+            for _ in range(40):
+                host.step(h / 40.0)
+                self._trace.append(self._sample())
+        else:
+            host.step(min(h, FINE_STEP))
+            self._trace.append(self._sample())
+
+    def _finish_trace(self, t_trigger: float) -> None:
+        day = self.pending_traces.pop(0)
+        trace = [s for s in self._trace if s["time"] >= t_trigger - 2 * DAY]
+        for sample in trace:
+            sample["time"] -= t_trigger
         self.result.traces[day] = trace
+        self._trace = None
 
     def _sample(self) -> dict:
         out = self.host.get(TRACE_KEYS)

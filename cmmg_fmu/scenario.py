@@ -23,6 +23,10 @@ def _positive(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
 
 
+def _finite(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
 def _non_negative(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
 
@@ -56,8 +60,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     "output": {
         "leaky_step_hours": (_positive, "hours > 0", 1.0),
         "trace_days": (
-            lambda x: isinstance(x, list) and all(_non_negative(d) for d in x),
-            "a list of days >= 0 after tau = 0",
+            lambda x: isinstance(x, list) and all(_finite(d) for d in x),
+            "a list of days after tau = 0 (negative: a sham void before the obstruction)",
             [0.0, 7.0, 14.0, 28.0, 56.0],
         ),
         "figures": (lambda x: isinstance(x, bool), "true or false", True),

@@ -36,6 +36,7 @@ from cmmg_fmu.physics.membrane import LAYER_NAMES
 from cmmg_fmu.physics.micturition import InputsError, Micturition, VoidMetrics
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+NO_EVENT = 1e300  # t_next_event when no event is pending (FMI outputs must be finite)
 _INPUT_NAMES = ("Q_in", "alpha", "P_c", "stimulus")
 _DISPLAY_TO_STATE = {  # output name -> key of VoidMetrics
     f"last_void.{k}": k
@@ -251,6 +252,8 @@ class CMMGBladder(Fmi2Slave):
             phase=state.phase,
             cycle_count=state.cycle_count,
             can_void=self._cycle.can_void(),
+            armed=state.armed,
+            t_next_event=min(self._cycle.next_event_time(), NO_EVENT),
         )
         bad = [k for k, v in out.items() if isinstance(v, float) and not math.isfinite(v)]
         if bad:
@@ -276,9 +279,11 @@ class CMMGBladder(Fmi2Slave):
             "P_active": 0.0,
             "V_outflow": 0.0,
             "V_inflow": 0.0,
+            "t_next_event": NO_EVENT,
             "phase": 0,
             "cycle_count": 0,
             "can_void": True,
+            "armed": True,
         }
         metrics = VoidMetrics()
         out.update({name: getattr(metrics, key) for name, key in _DISPLAY_TO_STATE.items()})

@@ -115,6 +115,23 @@ VARIABLES: list[Variable] = [
     _out("V_inflow", "m3", "ml", "Cumulative inflow since the start (for mass balance)", min=0.0),
     _out("V_outflow", "m3", "ml", "Cumulative outflow since the start (for mass balance)", min=0.0),
     _out(
+        "armed",
+        "1",
+        None,
+        "True while the reflex will start a contraction when lambda_m reaches lambda_m_h; "
+        "false after a failed contraction until can_void (Section 4.2)",
+        type="Boolean",
+        var="discrete",
+    ),
+    _out(
+        "t_next_event",
+        "s",
+        None,
+        "Time of the cycle's next event (trigger, flow start, peak, Q_crit, flow stop, "
+        "relaxation end, leak onset) if inputs and parameters stay as they are; 1e300 if none. "
+        "A host that steps to it stops exactly at the end of a void",
+    ),
+    _out(
         "phase",
         "1",
         None,

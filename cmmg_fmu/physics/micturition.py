@@ -238,6 +238,13 @@ class Micturition:
             "V_inflow": V_in,
         }
 
+    def next_event_time(self) -> float:
+        """Time (s) of the next event of the cycle at constant inputs; inf if none."""
+        seg = self._current()
+        if seg.event is None or seg.event == "horizon":
+            return math.inf
+        return self.state.t_ref + seg.tau_stop
+
     def can_void(self) -> bool:
         """Can a full contraction void to lambda_m_h - leak_exit_margin against P_c?
 
