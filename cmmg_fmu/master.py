@@ -233,7 +233,7 @@ class _Run:
     def _traced_step(self, h: float) -> None:
         """Fill in 40 steps up to the next event, step finely through an episode."""
         host = self.host
-        if host.get_int("phase") in (FILLING, LEAKING):
+        if host.get_int("phase") in (FILLING, LEAKING) and h > 40.0:
             for _ in range(40):
                 host.step(h / 40.0)
                 self._trace.append(self._sample())

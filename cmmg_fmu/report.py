@@ -66,6 +66,27 @@ def target_table(rows: list[dict], obstructed: bool) -> list[dict]:
     return table
 
 
+def timeline(rows: list[dict]) -> dict:
+    """Section 4.2's milestones after tau = 0, beside what the paper reports."""
+    from .gr_calibration import restored_day
+
+    after = [r for r in rows if r["phase"] == "void" and r["tau_days"] > 0.0]
+    sham = [r for r in rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
+    at28 = void_at(rows, 28.0)
+    out = {
+        "first_void_after_obstruction_day": after[0]["tau_days"] if after else None,
+        "void_volume_restored_day": restored_day(rows) if sham and after else None,
+        "paper": {
+            "void_volume_restored_day": 14.0,
+            "duration_settled_day": 28.0,
+            "peak_flow_fall": 0.75,
+        },
+    }
+    if sham and at28 is not None:
+        out["peak_flow_fall_at_4_weeks"] = 1.0 - at28["Q_max_ml_s"] / sham[-1]["Q_max_ml_s"]
+    return out
+
+
 def versions() -> dict[str, str]:
     out = {"cmmg-fmu": __version__, "python": platform.python_version()}
     for pkg in ("pythonfmu", "fmpy", "numpy", "scipy", "matplotlib"):
@@ -92,6 +113,7 @@ def write_results(result: RunResult, out_dir: str | Path) -> Path:
             "parameters": result.values,
             "versions": versions(),
             "targets": target_table(result.rows, result.scenario.obstruction is not None),
+            "timeline": timeline(result.rows),
         }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
         traces = {str(day): trace for day, trace in result.traces.items()}

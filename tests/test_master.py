@@ -92,6 +92,13 @@ def test_boo_gf1_timeline(runs):
     assert max(r4[f"lambda_c_{layer}_max"] for layer in ("LP", "AD")) < 1.0
 
 
+def test_committed_calibration_meets_its_targets(runs):
+    """The scenario files carry `cmmg calibrate-gr`'s result: it still hits both targets."""
+    rows = runs("boo_gf1")
+    assert restored_day(rows) == pytest.approx(14.0, abs=1.0)
+    assert void_at(rows, 28.0)["void_duration_s"] == pytest.approx(45.0, abs=0.5)
+
+
 @pytest.mark.xfail(strict=True, reason="measured: peak flow falls by 62 %, the paper says ~75 %")
 def test_boo_gf1_peak_flow_falls_by_about_75_percent(runs):
     rows = runs("boo_gf1")

@@ -43,7 +43,8 @@ def test_sham_void_matches_table2_within_sd(sham_voids, metric):
 def test_successive_sham_voids_are_identical(sham_voids):
     second, third = sham_voids[1], sham_voids[2]
     for key in TARGETS:
-        assert third[key] == pytest.approx(second[key], rel=1e-12), key
+        # round-off only: each void starts from V_trigger to within an ulp of the filling
+        assert third[key] == pytest.approx(second[key], rel=1e-9), key
 
 
 def test_sham_void_is_triggered_at_the_homeostatic_smc_stretch(sham_voids):

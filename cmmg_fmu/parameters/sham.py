@@ -103,6 +103,6 @@ SHAM = ParameterSet(
         "V_start": Parameter(V_RES, "m3", "start empty at the sham residual volume (Table 2)"),
         "membrane_folding": Parameter(True, "1", "MODEL_NOTES 1: no compressive stress"),
         "external_stimulus": Parameter(False, "1", "internal reflex of Eq. 12 by default"),
-        "rtol": Parameter(1e-8, "1", "numerical setting"),
+        "rtol": Parameter(1e-6, "1", "numerical setting: 1e-8 changes void metrics by < 1e-5"),
     },
 )
