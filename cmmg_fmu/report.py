@@ -8,6 +8,8 @@ import os
 import platform
 import shutil
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from importlib import metadata
 from pathlib import Path
 
@@ -97,8 +99,9 @@ def versions() -> dict[str, str]:
     return out
 
 
-def write_results(result: RunResult, out_dir: str | Path) -> Path:
-    """Write everything into a temporary directory, then move it to ``out_dir``.
+@contextmanager
+def atomic_directory(out_dir: str | Path) -> Iterator[Path]:
+    """A temporary directory beside ``out_dir`` that replaces it only if the block succeeds.
 
     An interrupted run never leaves a half-written result that looks finished; an existing
     ``out_dir`` is kept as ``out_dir.previous`` until the new one is in place.
@@ -107,7 +110,21 @@ def write_results(result: RunResult, out_dir: str | Path) -> Path:
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}-", dir=out_dir.parent))
     try:
-        _write_csv(tmp / "cycles.csv", result.rows)
+        yield tmp
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if out_dir.exists():
+        backup = out_dir.with_name(out_dir.name + ".previous")
+        shutil.rmtree(backup, ignore_errors=True)
+        os.replace(out_dir, backup)
+    os.replace(tmp, out_dir)
+
+
+def write_results(result: RunResult, out_dir: str | Path) -> Path:
+    """Write cycles.csv, summary.json, traces.json and the figures into ``out_dir``."""
+    with atomic_directory(out_dir) as tmp:
+        write_csv(tmp / "cycles.csv", result.rows)
         summary = {
             "scenario": result.scenario.to_dict(),
             "parameters": result.values,
@@ -122,15 +139,7 @@ def write_results(result: RunResult, out_dir: str | Path) -> Path:
             from .figures import run_figures
 
             run_figures(result, tmp)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out_dir.exists():
-        backup = out_dir.with_name(out_dir.name + ".previous")
-        shutil.rmtree(backup, ignore_errors=True)
-        os.replace(out_dir, backup)
-    os.replace(tmp, out_dir)
-    return out_dir
+    return Path(out_dir)
 
 
 def read_cycles(path: str | Path) -> list[dict]:
@@ -142,7 +151,8 @@ def read_cycles(path: str | Path) -> list[dict]:
         ]
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
+def write_csv(path: Path, rows: list[dict]) -> None:
+    """Rows of dicts as CSV (the keys of the first row are the columns)."""
     with path.open("w", newline="") as f:
         if not rows:
             return

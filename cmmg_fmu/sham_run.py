@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import csv
 import json
-import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from fmpy import extract, read_model_description
-from fmpy.fmi2 import FMU2Slave
+from .host import FMUHost
+from .report import atomic_directory, write_csv
 
 ML = 1e-6
 COARSE, FINE = 10.0, 0.05  # s: host steps while filling / during a void
@@ -24,7 +20,7 @@ SHAM_TARGETS = {
     "P_max": (3900.0, 220.0, 1.0, "Pa"),
     "P_fill_max": (300.0, 80.0, 1.0, "Pa"),
 }
-TRACE = ("P", "Q", "V", "S", "lambda_m", "phase")
+TRACE = ("P", "Q", "V", "S", "lambda_m")
 
 
 @dataclass
@@ -41,50 +37,28 @@ def run_sham(fmu_path: Path, days: float = 3.0) -> ShamRun:
     When a coarse step would enter a contraction the host rolls back with
     getFMUstate/setFMUstate and redoes that interval at the fine step.
     """
-    md = read_model_description(str(fmu_path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    unzip = extract(str(fmu_path))
-    slave = FMU2Slave(
-        guid=md.guid,
-        unzipDirectory=unzip,
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="sham",
-    )
+    host = FMUHost(fmu_path, instance_name="sham")
     try:
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        slave.enterInitializationMode()
-        slave.exitInitializationMode()
-        trace_vrs = [vr[n] for n in TRACE]
-        void_names = [v.name for v in md.modelVariables if v.name.startswith("last_void.")]
-        t, t_end, voids, trace = 0.0, days * 86400.0, [], []
-        count = 0
-        phase = 0
-        while t < t_end:
+        host.start({})
+        void_names = [v.name for v in host.md.modelVariables if v.name.startswith("last_void.")]
+        voids, trace, count, phase = [], [], 0, 0
+        while host.t < days * 86400.0:
             h = FINE if phase != 0 else COARSE
-            saved = slave.getFMUstate()
-            slave.doStep(t, h)
-            phase, new_count = slave.getInteger([vr["phase"], vr["cycle_count"]])
+            saved = host.save()
+            host.step(h)
+            phase, new_count = host.get_int("phase"), host.get_int("cycle_count")
             if h == COARSE and (phase != 0 or new_count > count):
-                slave.setFMUstate(saved)
-                h = FINE
-                slave.doStep(t, h)
-                phase = slave.getInteger([vr["phase"]])[0]
-            slave.freeFMUstate(saved)
-            t += h
-            values = slave.getReal(trace_vrs[:-1]) + slave.getInteger(trace_vrs[-1:])
-            trace.append({"time": t, **dict(zip(TRACE, values, strict=True))})
-            new_count = slave.getInteger([vr["cycle_count"]])[0]
+                host.restore(saved)
+                host.step(FINE)
+                phase, new_count = host.get_int("phase"), host.get_int("cycle_count")
+            host.free_state(saved)
+            trace.append({"time": host.t, **host.get(TRACE), "phase": phase})
             if new_count > count:
                 count = new_count
-                metrics = slave.getReal([vr[n] for n in void_names])
-                voids.append(
-                    {n.split(".", 1)[1]: x for n, x in zip(void_names, metrics, strict=True)}
-                )
-        slave.terminate()
+                metrics = host.get(void_names)
+                voids.append({n.split(".", 1)[1]: x for n, x in metrics.items()})
     finally:
-        slave.freeInstance()
-        shutil.rmtree(unzip, ignore_errors=True)
+        host.close()
     return ShamRun(trace, voids)
 
 
@@ -107,31 +81,13 @@ def target_table(void: dict) -> list[dict]:
 
 def write_report(run: ShamRun, out_dir: Path) -> None:
     """Write trace.csv, voids.csv, summary.json and sham.png into ``out_dir`` atomically."""
-    out_dir = Path(out_dir)
-    out_dir.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".sham-", dir=out_dir.parent))
-    _write_csv(tmp / "trace.csv", run.trace)
-    _write_csv(tmp / "voids.csv", run.voids)
-    rows = target_table(run.voids[-1]) if run.voids else []
-    (tmp / "summary.json").write_text(
-        json.dumps({"targets": rows, "voids": len(run.voids)}, indent=2)
-    )
-    _plot(run, tmp / "sham.png")
-    if out_dir.exists():
-        backup = out_dir.with_name(out_dir.name + ".previous")
-        shutil.rmtree(backup, ignore_errors=True)
-        os.replace(out_dir, backup)
-    os.replace(tmp, out_dir)
-
-
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    if not rows:
-        path.write_text("")
-        return
-    with path.open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    with atomic_directory(out_dir) as tmp:
+        write_csv(tmp / "trace.csv", run.trace)
+        write_csv(tmp / "voids.csv", run.voids)
+        rows = target_table(run.voids[-1]) if run.voids else []
+        summary = {"targets": rows, "voids": len(run.voids)}
+        (tmp / "summary.json").write_text(json.dumps(summary, indent=2))
+        _plot(run, tmp / "sham.png")
 
 
 def _plot(run: ShamRun, path: Path) -> None:
