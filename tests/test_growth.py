@@ -28,7 +28,8 @@ def implicit(u: float, c: float) -> float:
 
 def test_homeostatic_state_does_not_move():
     state = initial_state(LAMBDA_F, DEPOSITION, 1.5)
-    assert state.lambda_Rc == pytest.approx(RECRUITMENT)
+    for layer, stretches in RECRUITMENT.items():
+        assert state.lambda_Rc[layer] == pytest.approx(stretches)
     drivers = Drivers(
         LAMBDA_F,
         void_volume=REF.void_volume,
