@@ -130,7 +130,7 @@ class _Run:
         # at least a few ulps, so that a step that landed just short of an event crosses it
         h = min(h, max(t_next - host.t, 4.0 * math.ulp(host.t)))
         count = host.get_int("cycle_count")
-        if self._trace_due():
+        if self._trace_due(host.t + h):
             self._traced_step(h)
         else:
             host.step(h)
@@ -221,11 +221,13 @@ class _Run:
         self.result.rows.append(row)
 
     # ---------------------------------------------------------------------- traces
-    def _trace_due(self) -> bool:
-        """A trace is recorded for the first void triggered on or after each trace day."""
+    def _trace_due(self, t_step_end: float) -> bool:
+        """A trace (the fill before it included) is recorded for the first void triggered on
+        or after each trace day."""
         if self._trace is not None:
             return True
-        if self.pending_traces and self._tau_days() >= self.pending_traces[0]:
+        tau_end = (t_step_end - self.t_obstruct) / DAY
+        if self.pending_traces and tau_end >= self.pending_traces[0]:
             self._trace = []
             return True
         return False
