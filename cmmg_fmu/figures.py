@@ -57,6 +57,16 @@ def _radius(rows, path):
     _save(fig, path)
 
 
+def _stacked(rows, keys, title, path, phase=None):
+    fig, axes = plt.subplots(len(keys), 1, sharex=True, figsize=(7, 9))
+    for ax, (key, label) in zip(axes, keys, strict=True):
+        ax.plot(*_series(rows, key, phase), ".-", ms=3, lw=0.5)
+        ax.set_ylabel(label)
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("tau (days after obstruction)")
+    _save(fig, path)
+
+
 def _void_metrics(rows, path):
     keys = [
         ("void_volume_ml", "void volume (ml)"),
@@ -65,13 +75,7 @@ def _void_metrics(rows, path):
         ("Q_max_ml_s", "peak flow (ml/s)"),
         ("P_max_Pa", "peak void pressure (Pa)"),
     ]
-    fig, axes = plt.subplots(len(keys), 1, sharex=True, figsize=(7, 9))
-    for ax, (key, label) in zip(axes, keys, strict=True):
-        ax.plot(*_series(rows, key, "void"), ".-", ms=3, lw=0.5)
-        ax.set_ylabel(label)
-    axes[0].set_title("void metrics (Figs. 11c-d, 15)")
-    axes[-1].set_xlabel("tau (days after obstruction)")
-    _save(fig, path)
+    _stacked(rows, keys, "void metrics (Figs. 11c-d, 15)", path, phase="void")
 
 
 def _smc(rows, path):
@@ -82,13 +86,7 @@ def _smc(rows, path):
         ("lambda_m_F", "SMC stretch at kappa_F"),
         ("mass_g", "bladder mass (g)"),
     ]
-    fig, axes = plt.subplots(len(keys), 1, sharex=True, figsize=(7, 9))
-    for ax, (key, label) in zip(axes, keys, strict=True):
-        ax.plot(*_series(rows, key), ".", ms=3)
-        ax.set_ylabel(label)
-    axes[0].set_title("SMC growth and remodelling (Fig. 12)")
-    axes[-1].set_xlabel("tau (days after obstruction)")
-    _save(fig, path)
+    _stacked(rows, keys, "SMC growth and remodelling (Fig. 12)", path)
 
 
 def _collagen(rows, path):
