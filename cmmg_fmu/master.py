@@ -115,7 +115,7 @@ class _Run:
     def _time_to_obstruction(self) -> float:
         if self.obstructed or self.sc.obstruction is None:
             return math.inf
-        return max(self.t_obstruct - self.host.t, MIN_CHUNK)
+        return max(self.t_obstruct - self.host.t, 4.0 * math.ulp(self.t_obstruct))
 
     def _maybe_obstruct(self) -> None:
         if self.obstructed or self.host.t < self.t_obstruct - 1e-6:
