@@ -32,7 +32,7 @@ from .physics.growth import (
     state_from_values,
     with_state,
 )
-from .physics.membrane import LAYER_NAMES, bladder_mass, volumetric_growth
+from .physics.membrane import LAYER_NAMES, bladder_mass, volumetric_growth, wall_thickness
 from .physics.micturition import FILLING, LEAKING
 from .scenario import Scenario
 
@@ -209,7 +209,7 @@ class _Run:
             "lambda_m_V": void.get("lambda_m_V", void.get("lambda_m_F", 0.0)),
             "m_smc": self.state.m_smc,
             "lambda_Rm": self.state.lambda_Rm,
-            "thickness_mm": growth * self.values["H_0"] / lam_F**2 * 1e3,
+            "thickness_mm": wall_thickness(self.values["H_0"], lam_F, growth) * 1e3,
             "mass_g": bladder_mass(growth, SHAM_MASS) * 1e3,
         }
         for layer in LAYER_NAMES:

@@ -123,9 +123,10 @@ class Bladder:
         """Volume in m3 at which the SMC stretch reaches lambda_m,h (the void trigger)."""
         return self.volume(self.lambda_Rm * self.lambda_m_h)
 
-    def wall_thickness(self, lam: float, growth: float = 1.0) -> float:
-        """Loaded wall thickness in m, h = v_hat H_0 / lam^2 (Eq. 26, incompressible)."""
-        return growth * self.H_0 / lam**2
+
+def wall_thickness(H_0: float, lam: float, growth: float = 1.0) -> float:
+    """Loaded wall thickness in m, h = v_hat H_0 / lam^2 (Eq. 26, incompressible)."""
+    return growth * H_0 / lam**2
 
 
 def volumetric_growth(

@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 
 from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
-from .urethra import leak_pressure
+from .urethra import leak_pressure, linear_urethra_flow
 
 FILLING, CONTRACTION, VOIDING, RELAXATION, LEAKING = range(5)
 
@@ -295,7 +295,7 @@ class Micturition:
         return leak_pressure(self.inputs.Q_in, self.inputs.P_c, self.inputs.alpha)
 
     def _flow(self, P: float) -> float:
-        return (P - self.inputs.P_c) / self.inputs.alpha if P > self.inputs.P_c else 0.0
+        return linear_urethra_flow(P, self.inputs.P_c, self.inputs.alpha)
 
     def _pressure(self, tau: float, V: float) -> float:
         return self.bladder.pressure(self.bladder.stretch(V), self._stimulus(tau))
