@@ -120,6 +120,29 @@ def _calibrate_gr(args) -> int:
     return 0
 
 
+def _calibrate(args) -> int:
+    from . import calibration, lab_data
+
+    try:
+        data = lab_data.load(args.data)
+        values, steps = calibration.from_lab_data(data)
+    except (lab_data.DataError, calibration.CalibrationError) as err:
+        print(f"cmmg calibrate: {err}", file=sys.stderr)
+        return 2
+    print(f"Appendix B for {data.name} ({data.source}):")
+    print(f"  {'parameter':<22} {'value':>12} {'unit':<8} {'Table 6':>10} {'diff':>8}  assumption")
+    for s in steps:
+        t6 = "" if s.table6 is None else f"{s.table6:10.4g}"
+        diff = "" if s.relative_difference is None else f"{100 * s.relative_difference:+7.1f}%"
+        print(f"  {s.name:<22} {s.value:12.5g} {s.unit:<8} {t6:>10} {diff:>8}  {s.assumption}")
+    calibration.write_parameter_file(values, steps, data, args.out)
+    print(
+        f"parameter set written to {args.out}; name it in a scenario as "
+        f'parameter_set = "{args.out}"'
+    )
+    return 0
+
+
 def _scenarios(args) -> int:
     from .scenario import listing
 
@@ -163,6 +186,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", required=True, help="result directory")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
     p.set_defaults(func=_run)
+
+    p = sub.add_parser("calibrate", help="parameters from lab data by Appendix B")
+    p.add_argument("data", help="a lab data file, e.g. scenarios/data/sham_rat.toml")
+    p.add_argument("--out", required=True, help="parameter file to write (TOML)")
+    p.set_defaults(func=_calibrate)
 
     p = sub.add_parser("calibrate-gr", help="fit the G&R time unit and alpha_BOO (timeline)")
     p.add_argument("scenario", help="an obstruction scenario, e.g. scenarios/boo_gf1.toml")

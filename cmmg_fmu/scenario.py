@@ -144,6 +144,8 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
     if not isinstance(overrides, dict):
         raise ScenarioError(f"{source}: [parameters] must be a table of parameter values")
     parameter_set = values["parameter_set"]
+    if parameter_set.endswith(".toml"):  # a parameter file, relative to the scenario file
+        parameter_set = str(Path(source).parent / parameter_set)
     _check_parameter_set(parameter_set, overrides, source)
     return Scenario(
         name=values["name"],

@@ -6,8 +6,10 @@ gives the FMU its start values.
 
 from __future__ import annotations
 
+import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 from ..physics.membrane import LAYER_NAMES, Bladder, Layer
 from ..physics.micturition import CycleSettings, Inputs
@@ -100,11 +102,32 @@ def settings_from_values(v: Mapping[str, float]) -> CycleSettings:
     )
 
 
-def get(name: str) -> ParameterSet:
-    """The parameter set called ``name`` (currently: 'sham')."""
+def get(name: str, relative_to: str | None = None) -> ParameterSet:
+    """The parameter set called ``name`` ('sham'), or a parameter file ``*.toml`` written by
+    ``cmmg calibrate`` (a relative path resolves against the directory ``relative_to``)."""
     from . import sham
 
     sets = {"sham": sham.SHAM}
+    if name.endswith(".toml"):
+        return load_file(Path(relative_to or ".") / name)
     if name not in sets:
-        raise KeyError(f"unknown parameter set {name!r}; known: {', '.join(sets)}")
+        raise KeyError(f"unknown parameter set {name!r}; known: {', '.join(sets)} or a .toml file")
     return sets[name]
+
+
+def load_file(path: str | Path) -> ParameterSet:
+    """A parameter file: a base set updated with [values] (SI), each with its comment's source."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise KeyError(f"no parameter file {path}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise KeyError(f"{path}: not valid TOML: {err}") from None
+    base = get(str(data.get("base", "sham")))
+    new = dict(base._p)
+    for key, value in data.get("values", {}).items():
+        if key not in new:
+            raise KeyError(f"{path}: unknown parameter {key!r}")
+        new[key] = Parameter(value, new[key].unit, f"calibrated ({path.name})")
+    return ParameterSet(str(data.get("name", path.stem)), new)
