@@ -13,8 +13,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from fmpy import simulate_fmu
 
-fmu = sys.argv[1] if len(sys.argv) > 1 else "out/CMMGBladder.fmu"
-out = Path(sys.argv[2] if len(sys.argv) > 2 else "out")
+fmu = sys.argv[1] if len(sys.argv) > 1 else "results/fmu/CMMGBladder.fmu"
+out = Path(sys.argv[2] if len(sys.argv) > 2 else "results")
 out.mkdir(parents=True, exist_ok=True)
 
 day = 86400.0
