@@ -93,6 +93,8 @@ def _calibrate_gr(args) -> int:
 
     sc = scenario.load(args.scenario)
     fmu = Path(args.fmu) if args.fmu else build_fmu(Path(args.out).parent / "fmu")
+    if args.data:
+        return _calibrate_group(sc, fmu, args)
     print(f"fitting the G&R time unit and alpha_BOO of {sc.name} (brentq, full FMU runs)")
     result = gr_calibration.fit(sc, fmu)
     table = target_table(result.rows, True)
@@ -139,6 +141,39 @@ def _calibrate(args) -> int:
     print(
         f"parameter set written to {args.out}; name it in a scenario as "
         f'parameter_set = "{args.out}"'
+    )
+    return 0
+
+
+def _calibrate_group(sc, fmu: Path, args) -> int:
+    import json
+
+    from . import gr_calibration, lab_data
+    from .report import void_at
+
+    data = lab_data.load(args.data)
+    print(
+        f"fitting P_c^BOO, alpha_BOO and the G&R time unit of {sc.name} to {data.source} "
+        f"at day {args.time_point:g} (brentq in turn, full FMU runs)"
+    )
+    fit = gr_calibration.fit_group(sc, fmu, data, time_point_days=args.time_point)
+    at = void_at(fit.rows, args.time_point)
+    result = {
+        "scenario": sc.source,
+        "data": data.source,
+        "time_point_days": args.time_point,
+        "time_unit_days": fit.time_unit_days,
+        "P_c_BOO_Pa": fit.P_c,
+        "alpha_BOO_Pa_s_per_m3": fit.alpha,
+        "at_time_point": at,
+    }
+    Path(args.out).write_text(json.dumps(result, indent=2))
+    print(
+        f"P_c^BOO = {fit.P_c:.1f} Pa (Table 6: 8487), alpha_BOO = {fit.alpha / 1e6:.1f} "
+        f"Pa/(ml/s) (Table 6: 22075), time unit {fit.time_unit_days:.3f} days; at day "
+        f"{args.time_point:g}: residual {at['residual_volume_ml']:.3f} ml, void "
+        f"{at['void_duration_s']:.2f} s, volume {at['void_volume_ml']:.3f} ml; "
+        f"written to {args.out}"
     )
     return 0
 
@@ -195,6 +230,13 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("calibrate-gr", help="fit the G&R time unit and alpha_BOO (timeline)")
     p.add_argument("scenario", help="an obstruction scenario, e.g. scenarios/boo_gf1.toml")
     p.add_argument("--out", default="gr_calibration.json", help="JSON file for the result")
+    p.add_argument("--data", help="an obstructed group's lab data: also fit P_c^BOO to it")
+    p.add_argument(
+        "--time-point",
+        type=float,
+        default=28.0,
+        help="days after the obstruction at which the data were taken (28)",
+    )
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
     p.set_defaults(func=_calibrate_gr)
 

@@ -16,6 +16,7 @@ from pathlib import Path
 from scipy.optimize import brentq
 
 from . import master
+from .lab_data import LabData
 from .report import void_at
 from .scenario import Scenario
 
@@ -78,3 +79,75 @@ def fit(
     alpha = brentq(miss_duration, *alpha_bracket, xtol=1e7)
     rows = _run(sc, fmu, unit, alpha)
     return Fit(unit, alpha, restored_day(rows), void_at(rows, 28.0)["void_duration_s"], rows)
+
+
+@dataclass
+class GroupFit:
+    """P_c^BOO, alpha_BOO and the time unit fitted to an obstructed group's data."""
+
+    time_unit_days: float
+    P_c: float
+    alpha: float
+    rows: list[dict]
+
+
+def fit_group(
+    sc: Scenario,
+    fmu: str | Path,
+    data: LabData,
+    time_point_days: float = 28.0,
+    rounds: int = 2,
+    log=print,
+) -> GroupFit:
+    """Appendix B for an obstructed group, through full G&R runs.
+
+    P_c^BOO so that the simulated residual at the time point is the measured one (the dynamic
+    form of Appendix B's rule, no flow at the voided stretch), alpha_BOO so that the void lasts
+    as measured, and the rates' time unit so that the void volume is restored on day 14.
+    One brentq per unknown, in turn, ``rounds`` times (each changes the others' optimum a
+    little).
+    """
+    if sc.obstruction is None:
+        raise ValueError(f"{sc.source}: calibration needs a scenario with an [obstruction]")
+    x = {"unit": sc.time_unit_days, "P_c": sc.obstruction["P_c"], "alpha": sc.obstruction["alpha"]}
+
+    def rows_for(**change) -> list[dict]:
+        y = {**x, **change}
+        case = replace(
+            sc,
+            time_unit_days=y["unit"],
+            trace_days=[],
+            figures=False,
+            obstruction={"P_c": y["P_c"], "alpha": y["alpha"]},
+        )
+        return master.run(case, fmu).rows
+
+    def at_time_point(rows, key):
+        return void_at(rows, time_point_days)[key]
+
+    for k in range(rounds):
+        x["unit"] = brentq(
+            lambda u: min(restored_day(rows_for(unit=u)), 1e3) - RESTORED_DAY,
+            0.7 * x["unit"],
+            1.4 * x["unit"],
+            xtol=0.05,
+        )
+        x["P_c"] = brentq(
+            lambda p: (
+                at_time_point(rows_for(P_c=p), "residual_volume_ml") * 1e-6 - data.residual_volume
+            ),
+            0.8 * x["P_c"],
+            1.2 * x["P_c"],
+            xtol=1.0,
+        )
+        x["alpha"] = brentq(
+            lambda a: at_time_point(rows_for(alpha=a), "void_duration_s") - data.void_duration,
+            0.5 * x["alpha"],
+            2.0 * x["alpha"],
+            xtol=1e7,
+        )
+        log(
+            f"  round {k + 1}: time unit {x['unit']:.3f} d, P_c^BOO {x['P_c']:.1f} Pa, "
+            f"alpha_BOO {x['alpha'] / 1e6:.1f} Pa/(ml/s)"
+        )
+    return GroupFit(x["unit"], x["P_c"], x["alpha"], rows_for())
