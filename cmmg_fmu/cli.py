@@ -93,10 +93,16 @@ def _calibrate_gr(args) -> int:
 
     sc = scenario.load(args.scenario)
     fmu = Path(args.fmu) if args.fmu else build_fmu(Path(args.out).parent / "fmu")
-    if args.data:
-        return _calibrate_group(sc, fmu, args)
-    print(f"fitting the G&R time unit and alpha_BOO of {sc.name} (brentq, full FMU runs)")
-    result = gr_calibration.fit(sc, fmu)
+    try:
+        if args.data:
+            return _calibrate_group(sc, fmu, args)
+        print(f"fitting the G&R time unit and alpha_BOO of {sc.name} (brentq, full FMU runs)")
+        result = gr_calibration.fit(sc, fmu)
+    except ValueError as err:  # brentq without a sign change: the target is out of reach
+        print(
+            f"cmmg calibrate-gr: the fit did not converge ({err}); nothing written", file=sys.stderr
+        )
+        return 2
     table = target_table(result.rows, True)
     Path(args.out).write_text(
         json.dumps(
