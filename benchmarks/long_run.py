@@ -1,6 +1,6 @@
 """A simulated year of sham voids through the FMU: drift of every void metric and peak RSS.
 
-    python benchmarks/long_run.py [--days 365]
+python benchmarks/long_run.py [--days 365]
 """
 
 from __future__ import annotations

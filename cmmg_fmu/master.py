@@ -99,6 +99,7 @@ class _Run:
         self.chunk = DAY
         self.last_trigger = math.nan
         self.obstructed = False
+        self.changes_done = 0
         self.pending_traces = sorted(scenario.trace_days)
         self._trace: list[dict] | None = None
 
@@ -106,23 +107,37 @@ class _Run:
     def go(self) -> RunResult:
         self.host.start(self.values)
         while self.host.t < self.t_end - 1e-6:
-            self._maybe_obstruct()
-            h = min(self.chunk, self.t_end - self.host.t, self._time_to_obstruction())
+            self._apply_due_changes()
+            h = min(self.chunk, self.t_end - self.host.t, self._time_to_next_change())
             self._advance(h)
             self.progress(self.host.t / DAY)
         return self.result
 
-    def _time_to_obstruction(self) -> float:
-        if self.obstructed or self.sc.obstruction is None:
-            return math.inf
-        return max(self.t_obstruct - self.host.t, 4.0 * math.ulp(self.t_obstruct))
+    def _schedule(self) -> list[tuple[float, dict]]:
+        """Input changes: the obstruction at tau = 0 and, if any, its release."""
+        sc = self.sc
+        if sc.obstruction is None:
+            return []
+        changes = [(self.t_obstruct, sc.obstruction)]
+        if sc.release_day is not None:
+            sham = {"P_c": self.values["P_c"], "alpha": self.values["alpha"]}
+            changes.append((self.t_obstruct + sc.release_day * DAY, sham))
+        return changes[self.changes_done :]
 
-    def _maybe_obstruct(self) -> None:
-        if self.obstructed or self.host.t < self.t_obstruct - 1e-6:
-            return
-        self.obstructed = True
-        if self.sc.obstruction is not None:
-            self.host.set(self.sc.obstruction)
+    def _time_to_next_change(self) -> float:
+        pending = self._schedule()
+        if not pending:
+            return math.inf
+        return max(pending[0][0] - self.host.t, 4.0 * math.ulp(pending[0][0]))
+
+    def _apply_due_changes(self) -> None:
+        if not self.obstructed and self.host.t >= self.t_obstruct - 1e-6:
+            self.obstructed = True  # the G&R set points are frozen from tau = 0 on
+        for t, inputs in self._schedule():
+            if self.host.t < t - 1e-6:
+                break
+            self.host.set(inputs)
+            self.changes_done += 1
 
     def _advance(self, h: float) -> None:
         host = self.host

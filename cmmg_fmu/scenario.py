@@ -49,6 +49,12 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     "obstruction": {
         "P_c": (_non_negative, "a cut-off pressure in Pa >= 0", None),
         "alpha": (_positive, "a urethral resistance in Pa.s/m3 > 0", None),
+        "release_day": (
+            _positive,
+            "days after tau = 0 at which P_c and alpha return to the "
+            "parameter set's (de-obstruction), > 0",
+            0.0,
+        ),
     },
     "growth": {
         "law": (lambda x: x in GROWTH_LAWS, f"one of {', '.join(GROWTH_LAWS)}", "GF1"),
@@ -89,6 +95,7 @@ class Scenario:
     trace_days: list[float]
     figures: bool
     obstruction: dict[str, float] | None = None
+    release_day: float | None = None  # de-obstruction, days after tau = 0
     overrides: dict[str, float] = field(default_factory=dict)
     source: str = ""
 
@@ -166,6 +173,7 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
             if "obstruction" in data
             else None
         ),
+        release_day=float(values.get("obstruction.release_day", 0.0)) or None,
         overrides={k: float(v) for k, v in overrides.items()},
         source=source,
     )

@@ -156,3 +156,14 @@ def test_cmmg_run_writes_results_atomically(bladder_fmu, tmp_path, capsys):
         "lambda_c_AD_max",
     ):
         assert col in header, col
+
+
+def test_deobstruction_reverses_smc_growth(runs):
+    """P_c and alpha back to sham at 4 weeks: the SMC atrophies and the peak pressure falls
+    back towards sham (the radius stays: in this G&R, lambda_Rm cannot shrink while every void
+    is triggered at lambda_m_h)."""
+    rows = runs("deobstruction")
+    before, after = void_at(rows, 27.0), rows[-1]
+    assert after["m_smc"] < 0.3 * before["m_smc"]
+    assert after["P_max_Pa"] < 0.25 * before["P_max_Pa"]
+    assert after["R_F_mm"] == pytest.approx(before["R_F_mm"], rel=1e-3)
