@@ -48,6 +48,8 @@ def _sham(args) -> int:
 
 
 def _run(args) -> int:
+    import shutil
+
     from tqdm import tqdm
 
     from fmu_build import build_fmu
@@ -60,6 +62,19 @@ def _run(args) -> int:
         print(f"cmmg run: {err}", file=sys.stderr)
         return 2
     out = Path(args.out)
+    partial = out.with_name(out.name + ".partial")
+    checkpoint = partial / "checkpoint.json"
+    if out.exists() and not args.force:
+        print(
+            f"cmmg run: {out} exists; pass --force to replace it (it is kept as "
+            f"{out.name}.previous)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.resume and not checkpoint.exists():
+        print(f"cmmg run: nothing to resume: no {checkpoint}", file=sys.stderr)
+        return 2
+    partial.mkdir(parents=True, exist_ok=True)
     fmu = Path(args.fmu) if args.fmu else build_fmu(out.parent / "fmu")
     total = sc.sham_days + sc.days
     with tqdm(total=round(total, 3), unit="day", desc=sc.name) as bar:
@@ -67,9 +82,26 @@ def _run(args) -> int:
         def progress(days: float) -> None:
             bar.update(round(min(days, total), 3) - bar.n)
 
-        result = master.run(sc, fmu, progress=progress)
+        try:
+            result = master.run(
+                sc, fmu, progress=progress, checkpoint=checkpoint, resume=args.resume
+            )
+        except ValueError as err:  # a checkpoint of another scenario
+            print(f"cmmg run: {err}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print(
+                f"\ncmmg run: interrupted; continue with: cmmg run {args.scenario} --out "
+                f"{out} --resume",
+                file=sys.stderr,
+            )
+            return 130
     report.write_results(result, out)
+    shutil.rmtree(partial, ignore_errors=True)
     print(f"{len(result.rows)} rows; results in {out}")
+    after = [r for r in result.rows if r["phase"] == "void" and r["tau_days"] > 0.0]
+    if sc.obstruction is not None and not after:
+        print("  voiding was never restored after the obstruction (leaky to the end)")
     for row in report.target_table(result.rows, sc.obstruction is not None):
         if row["this_run"] is None:
             continue
@@ -226,6 +258,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("scenario", help="scenario file (TOML), e.g. scenarios/boo_gf1.toml")
     p.add_argument("--out", required=True, help="result directory")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
+    p.add_argument("--force", action="store_true", help="replace an existing result directory")
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an interrupted run from DIR.partial/checkpoint.json",
+    )
     p.set_defaults(func=_run)
 
     p = sub.add_parser("calibrate", help="parameters from lab data by Appendix B")

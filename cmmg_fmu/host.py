@@ -72,6 +72,23 @@ class FMUHost:
     def free_state(self, saved) -> None:
         self.slave.freeFMUstate(saved[0])
 
+    def serialize(self) -> bytes:
+        """The FMU's whole state as bytes (fmi2SerializeFMUstate)."""
+        state = self.slave.getFMUstate()
+        try:
+            return bytes(self.slave.serializeFMUstate(state))
+        finally:
+            self.slave.freeFMUstate(state)
+
+    def deserialize(self, data: bytes, t: float) -> None:
+        """Restore a state from ``serialize`` (the host's time is ``t``)."""
+        state = self.slave.deSerializeFMUstate(data)
+        try:
+            self.slave.setFMUstate(state)
+        finally:
+            self.slave.freeFMUstate(state)
+        self.t = t
+
     def close(self) -> None:
         """Terminate and free the instance and remove the extracted files."""
         try:

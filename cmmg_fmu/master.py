@@ -14,7 +14,10 @@ result does not depend on how the master chunks time.
 
 from __future__ import annotations
 
+import base64
+import json
 import math
+import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -76,14 +79,41 @@ def run(
     scenario: Scenario,
     fmu_path: str | Path,
     progress: Callable[[float], None] | None = None,
+    checkpoint: str | Path | None = None,
+    resume: bool = False,
 ) -> RunResult:
-    """Run a scenario through the FMU; ``progress(days_done)`` is called as time advances."""
+    """Run a scenario through the FMU; ``progress(days_done)`` is called as time advances.
+
+    With ``checkpoint`` the run saves its whole state (FMU state included) to that JSON file
+    every ``CHECKPOINT_DAYS`` simulated days; with ``resume`` it continues from it, and the
+    result is identical to an uninterrupted run.
+    """
     values = get_parameter_set(scenario.parameters).values() | scenario.overrides
     host = FMUHost(fmu_path, instance_name=scenario.name)
     try:
-        return _Run(scenario, values, host, progress).go()
+        r = _Run(scenario, values, host, progress)
+        r.checkpoint = Path(checkpoint) if checkpoint else None
+        if resume:
+            r.load_checkpoint()
+        else:
+            host.start(values)
+        return r.go()
     finally:
         host.close()
+
+
+#: The master's own state that a checkpoint holds (besides the FMU's, the rows and traces).
+_CHECKPOINTED = (
+    "t_update",
+    "chunk",
+    "last_trigger",
+    "obstructed",
+    "changes_done",
+    "pending_traces",
+    "_trace",
+    "next_checkpoint",
+)
+CHECKPOINT_DAYS = 2.0
 
 
 class _Run:
@@ -102,16 +132,60 @@ class _Run:
         self.changes_done = 0
         self.pending_traces = sorted(scenario.trace_days)
         self._trace: list[dict] | None = None
+        self.checkpoint: Path | None = None
+        self.next_checkpoint = CHECKPOINT_DAYS * DAY
 
     # ---------------------------------------------------------------------- main loop
     def go(self) -> RunResult:
-        self.host.start(self.values)
         while self.host.t < self.t_end - 1e-6:
             self._apply_due_changes()
             h = min(self.chunk, self.t_end - self.host.t, self._time_to_next_change())
             self._advance(h)
             self.progress(self.host.t / DAY)
+            if self.checkpoint and self.host.t >= self.next_checkpoint:
+                self.save_checkpoint()
         return self.result
+
+    # ---------------------------------------------------------------------- checkpoints
+    def save_checkpoint(self) -> None:
+        """Write the whole run state atomically (JSON; the FMU state as base64)."""
+        self.next_checkpoint = self.host.t + CHECKPOINT_DAYS * DAY
+        data = {
+            "scenario": self.sc.to_dict(),
+            "t": self.host.t,
+            "fmu_state": base64.b64encode(self.host.serialize()).decode("ascii"),
+            "gr_state": self.state.as_vector(),
+            "reference": None
+            if self.result.reference is None
+            else [
+                self.result.reference.void_volume,
+                self.result.reference.Q_mean,
+                self.result.reference.contractile_range,
+            ],
+            "rows": self.result.rows,
+            "traces": [[day, trace] for day, trace in self.result.traces.items()],
+            "master": {name: getattr(self, name) for name in _CHECKPOINTED},
+        }
+        tmp = self.checkpoint.with_suffix(".tmp")
+        tmp.write_text(json.dumps(data))
+        os.replace(tmp, self.checkpoint)
+
+    def load_checkpoint(self) -> None:
+        """Continue from the checkpoint file (refused if it is another scenario's)."""
+        if self.checkpoint is None or not self.checkpoint.exists():
+            raise FileNotFoundError(f"no checkpoint to resume from at {self.checkpoint}")
+        data = json.loads(self.checkpoint.read_text())
+        if data["scenario"] != json.loads(json.dumps(self.sc.to_dict())):
+            raise ValueError(f"{self.checkpoint} belongs to another scenario; not resumed")
+        self.host.start(self.values)
+        self.host.deserialize(base64.b64decode(data["fmu_state"]), data["t"])
+        self.state = GRState.from_vector(data["gr_state"])
+        if data["reference"] is not None:
+            self.result.reference = Homeostasis(*data["reference"])
+        self.result.rows = data["rows"]
+        self.result.traces = {day: trace for day, trace in data["traces"]}
+        for name, value in data["master"].items():
+            setattr(self, name, value)
 
     def _schedule(self) -> list[tuple[float, dict]]:
         """Input changes: the obstruction at tau = 0 and, if any, its release."""

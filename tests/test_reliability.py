@@ -1,0 +1,79 @@
+"""Runs survive interruption and never overwrite finished results."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "boo_gf1.toml"
+
+
+def cmmg(*args, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "cmmg_fmu.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        **kw,
+    )
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(bladder_fmu, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "full"
+    done = cmmg("run", SCENARIO, "--out", out, "--fmu", bladder_fmu)
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_killed_run_resumes_to_identical_results(bladder_fmu, uninterrupted, tmp_path, sig):
+    out = tmp_path / "killed"
+    checkpoint = tmp_path / "killed.partial" / "checkpoint.json"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "cmmg_fmu.cli",
+            "run",
+            str(SCENARIO),
+            "--out",
+            str(out),
+            "--fmu",
+            str(bladder_fmu),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
+    os.kill(proc.pid, sig)
+    proc.wait(timeout=60)
+    assert not out.exists()  # nothing half-written looks finished
+    resumed = cmmg("run", SCENARIO, "--out", out, "--fmu", bladder_fmu, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    for name in ("cycles.csv", "traces.json"):
+        assert (out / name).read_bytes() == (uninterrupted / name).read_bytes(), name
+    assert not checkpoint.parent.exists()
+
+
+def test_existing_results_are_not_overwritten_without_force(bladder_fmu, uninterrupted):
+    before = (uninterrupted / "cycles.csv").read_bytes()
+    refused = cmmg("run", SCENARIO, "--out", uninterrupted, "--fmu", bladder_fmu)
+    assert refused.returncode == 2 and "--force" in refused.stderr
+    assert (uninterrupted / "cycles.csv").read_bytes() == before
+
+
+def test_resume_without_checkpoint_is_refused(bladder_fmu, tmp_path):
+    refused = cmmg("run", SCENARIO, "--out", tmp_path / "x", "--fmu", bladder_fmu, "--resume")
+    assert refused.returncode == 2 and "nothing to resume" in refused.stderr
