@@ -50,6 +50,7 @@ def _sham(args) -> int:
 def _run(args) -> int:
     import shutil
 
+    from fmpy.fmi1 import FMICallException
     from tqdm import tqdm
 
     from fmu_build import build_fmu
@@ -89,6 +90,13 @@ def _run(args) -> int:
         except ValueError as err:  # a checkpoint of another scenario
             print(f"cmmg run: {err}", file=sys.stderr)
             return 2
+        except FMICallException as err:  # the FMU logged why (printed above by fmpy)
+            print(
+                f"cmmg run: the FMU refused a call ({err}); its log message says why; the "
+                f"last checkpoint is in {partial}",
+                file=sys.stderr,
+            )
+            return 1
         except KeyboardInterrupt:
             print(
                 f"\ncmmg run: interrupted; continue with: cmmg run {args.scenario} --out "

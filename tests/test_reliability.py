@@ -77,3 +77,29 @@ def test_existing_results_are_not_overwritten_without_force(bladder_fmu, uninter
 def test_resume_without_checkpoint_is_refused(bladder_fmu, tmp_path):
     refused = cmmg("run", SCENARIO, "--out", tmp_path / "x", "--fmu", bladder_fmu, "--resume")
     assert refused.returncode == 2 and "nothing to resume" in refused.stderr
+
+
+def test_a_year_of_sham_voids_does_not_drift(make_driver):
+    keys = ("volume", "residual", "duration", "Q_max", "P_max", "lambda_V")
+    d = make_driver().start()
+    d.step(2 * 86400.0)
+    reference = {k: d.get(f"last_void.{k}") for k in keys}
+    for _ in range(363):
+        d.step(86400.0)
+    assert d.get("cycle_count") >= 365
+    for k in keys:  # the bound is 0.1 %; we measure ~1e-9 (benchmarks/long_run.py)
+        assert d.get(f"last_void.{k}") == pytest.approx(reference[k], rel=1e-3), k
+    d.close()
+
+
+def test_a_year_of_boo_growth_and_remodelling_stays_finite(bladder_fmu):
+    import math
+    from dataclasses import replace
+
+    from cmmg_fmu import master, scenario
+
+    sc = replace(scenario.load(SCENARIO), trace_days=[], days=365.0)
+    rows = master.run(sc, bladder_fmu).rows
+    assert rows[-1]["tau_days"] > 360.0
+    assert all(math.isfinite(v) for r in rows for v in r.values() if isinstance(v, float))
+    assert rows[-1]["void_volume_ml"] == pytest.approx(0.836, rel=0.01)  # still homeostatic
