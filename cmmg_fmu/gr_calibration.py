@@ -46,9 +46,15 @@ def restored_day(rows: list[dict], fraction: float = RESTORED_FRACTION) -> float
     return float("inf")
 
 
-def _run(sc: Scenario, fmu: Path, unit: float, alpha: float) -> list[dict]:
-    obstruction = {"P_c": sc.obstruction["P_c"], "alpha": alpha}
-    case = replace(sc, time_unit_days=unit, obstruction=obstruction, trace_days=[], figures=False)
+def _run(sc: Scenario, fmu: Path, unit: float, P_c: float, alpha: float) -> list[dict]:
+    """Rows of ``sc`` with the given rates' unit and obstruction (no traces, no figures)."""
+    case = replace(
+        sc,
+        time_unit_days=unit,
+        obstruction={"P_c": P_c, "alpha": alpha},
+        trace_days=[],
+        figures=False,
+    )
     return master.run(case, fmu).rows
 
 
@@ -62,22 +68,22 @@ def fit(
     """Fit the rates' time unit, then alpha_BOO (see the module docstring)."""
     if sc.obstruction is None:
         raise ValueError(f"{sc.source}: calibration needs a scenario with an [obstruction]")
-    alpha = sc.obstruction["alpha"]
+    P_c, alpha = sc.obstruction["P_c"], sc.obstruction["alpha"]
 
     def miss_restored(unit: float) -> float:
-        day = restored_day(_run(sc, fmu, unit, alpha))
+        day = restored_day(_run(sc, fmu, unit, P_c, alpha))
         log(f"  time unit {unit:7.3f} d: void volume restored on day {day:.2f}")
         return min(day, 1e3) - RESTORED_DAY
 
     unit = brentq(miss_restored, *unit_bracket, xtol=0.05)
 
     def miss_duration(a: float) -> float:
-        duration = void_at(_run(sc, fmu, unit, a), 28.0)["void_duration_s"]
+        duration = void_at(_run(sc, fmu, unit, P_c, a), 28.0)["void_duration_s"]
         log(f"  alpha_BOO {a / 1e6:9.1f} Pa/(ml/s): 4-week void lasts {duration:.2f} s")
         return duration - DURATION_4WK
 
     alpha = brentq(miss_duration, *alpha_bracket, xtol=1e7)
-    rows = _run(sc, fmu, unit, alpha)
+    rows = _run(sc, fmu, unit, P_c, alpha)
     return Fit(unit, alpha, restored_day(rows), void_at(rows, 28.0)["void_duration_s"], rows)
 
 
@@ -113,14 +119,7 @@ def fit_group(
 
     def rows_for(**change) -> list[dict]:
         y = {**x, **change}
-        case = replace(
-            sc,
-            time_unit_days=y["unit"],
-            trace_days=[],
-            figures=False,
-            obstruction={"P_c": y["P_c"], "alpha": y["alpha"]},
-        )
-        return master.run(case, fmu).rows
+        return _run(sc, fmu, y["unit"], y["P_c"], y["alpha"])
 
     def at_time_point(rows, key):
         return void_at(rows, time_point_days)[key]

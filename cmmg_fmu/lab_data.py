@@ -10,9 +10,10 @@ key and the reason.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+
+from .parameters import read_toml
 
 LAYERS = ("LP", "DL", "AD")
 
@@ -62,14 +63,7 @@ class LabData:
 
 def load(path: str | Path) -> LabData:
     """Read and check a lab data file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise DataError(f"{path}: no such data file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise DataError(f"{path}: not valid TOML: {err}") from None
-    return from_dict(data, str(path))
+    return from_dict(read_toml(path, DataError, "data file"), str(path))
 
 
 def _number(source: str, key: str, value) -> float:

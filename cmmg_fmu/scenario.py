@@ -7,11 +7,11 @@ a file is executed; paths would resolve relative to the file.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .parameters import get as get_parameter_set
+from .parameters import read_toml
 from .physics.growth import GROWTH_LAWS
 
 
@@ -105,14 +105,7 @@ class Scenario:
 
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such scenario file") from None
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{path}: not valid TOML: {err}") from None
-    return from_dict(data, str(path))
+    return from_dict(read_toml(path, ScenarioError, "scenario file"), str(path))
 
 
 def from_dict(data: dict, source: str = "<scenario>") -> Scenario:

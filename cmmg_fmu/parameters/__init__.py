@@ -102,14 +102,26 @@ def settings_from_values(v: Mapping[str, float]) -> CycleSettings:
     )
 
 
-def get(name: str, relative_to: str | None = None) -> ParameterSet:
+def read_toml(path: str | Path, error: type[Exception], what: str) -> dict:
+    """A TOML file as a dict; a missing or malformed file raises ``error`` with a one-line
+    message naming the file (``what`` says what kind of file it should be)."""
+    path = Path(path)
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{path}: no such {what}") from None
+    except tomllib.TOMLDecodeError as err:
+        raise error(f"{path}: not valid TOML: {err}") from None
+
+
+def get(name: str) -> ParameterSet:
     """The parameter set called ``name`` ('sham'), or a parameter file ``*.toml`` written by
-    ``cmmg calibrate`` (a relative path resolves against the directory ``relative_to``)."""
+    ``cmmg calibrate``."""
     from . import sham
 
     sets = {"sham": sham.SHAM}
     if name.endswith(".toml"):
-        return load_file(Path(relative_to or ".") / name)
+        return load_file(name)
     if name not in sets:
         raise KeyError(f"unknown parameter set {name!r}; known: {', '.join(sets)} or a .toml file")
     return sets[name]
@@ -118,12 +130,7 @@ def get(name: str, relative_to: str | None = None) -> ParameterSet:
 def load_file(path: str | Path) -> ParameterSet:
     """A parameter file: a base set updated with [values] (SI), each with its comment's source."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise KeyError(f"no parameter file {path}") from None
-    except tomllib.TOMLDecodeError as err:
-        raise KeyError(f"{path}: not valid TOML: {err}") from None
+    data = read_toml(path, KeyError, "parameter file")
     base = get(str(data.get("base", "sham")))
     new = dict(base._p)
     for key, value in data.get("values", {}).items():
