@@ -134,8 +134,8 @@ def _experiment(table, path):
         for r in table
         if r["when"] == "4 weeks" and r["experiment_mean"] is not None and r["this_run"] is not None
     ]
-    fig, axes = plt.subplots(1, len(rows), figsize=(2.3 * len(rows), 3.6))
-    for ax, r in zip(axes, rows, strict=True):
+    fig, axes = plt.subplots(1, len(rows), figsize=(2.3 * len(rows), 3.6), squeeze=False)
+    for ax, r in zip(axes[0], rows, strict=True):
         ax.bar(
             ["exp.", "paper", "ours"],
             [r["experiment_mean"], r["paper_model"] or 0.0, r["this_run"]],

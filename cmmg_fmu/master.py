@@ -72,6 +72,7 @@ def growth_law(scenario: Scenario, values: dict) -> GrowthLaw:
         lambda_m_h=values["lambda_m_h"],
         law=scenario.growth_law,
         time_unit=scenario.time_unit_days * DAY,
+        m_smc_max=scenario.m_smc_max or math.inf,
     )
 
 

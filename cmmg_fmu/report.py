@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import platform
 import shutil
@@ -28,9 +29,14 @@ TARGETS = {
 }
 
 
-def void_at(rows: list[dict], day: float) -> dict | None:
-    """The first void at or after ``day`` (tau, days), else the last void before it."""
-    voids = [r for r in rows if r["phase"] == "void"]
+#: What a leaky bladder that has not voided since the obstruction still has to report.
+LEAKY_KEYS = ("mass_g", "R_F_mm")
+
+
+def void_at(rows: list[dict], day: float, since: float = -math.inf) -> dict | None:
+    """The first void at or after ``day`` (tau, days), else the last void before it; only
+    voids after ``since`` count."""
+    voids = [r for r in rows if r["phase"] == "void" and r["tau_days"] > since]
     later = [r for r in voids if r["tau_days"] >= day]
     if later:
         return later[0]
@@ -41,7 +47,7 @@ def target_table(rows: list[dict], obstructed: bool) -> list[dict]:
     """The target table at tau = 0 (last void before it) and at 4 weeks."""
     before = [r for r in rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
     at0 = before[-1] if before else void_at(rows, 0.0)
-    at28 = void_at(rows, 28.0)
+    at28 = _four_weeks(rows, obstructed)
     table = []
     for key, (label, m0, sd0, p0, m4, sd4, p4) in TARGETS.items():
         if not obstructed:
@@ -50,7 +56,7 @@ def target_table(rows: list[dict], obstructed: bool) -> list[dict]:
             ("tau = 0", at0, m0, sd0, p0),
             ("4 weeks", at28, m4, sd4, p4),
         ):
-            value = None if row is None else row[key]
+            value = None if row is None else row.get(key)
             inside = (
                 None if (value is None or mean is None or sd is None) else (abs(value - mean) <= sd)
             )
@@ -68,15 +74,27 @@ def target_table(rows: list[dict], obstructed: bool) -> list[dict]:
     return table
 
 
+def _four_weeks(rows: list[dict], obstructed: bool) -> dict | None:
+    """The 4-week row: a void after the obstruction, or the leaky state if none came."""
+    if not obstructed:
+        return void_at(rows, 28.0)
+    row = void_at(rows, 28.0, since=0.0)
+    if row is not None:
+        return row
+    leaky = [r for r in rows if r["tau_days"] >= 28.0] or rows[-1:]
+    return {key: leaky[0][key] for key in LEAKY_KEYS} if leaky else None
+
+
 def timeline(rows: list[dict]) -> dict:
     """Section 4.2's milestones after tau = 0, beside what the paper reports."""
     from .gr_calibration import restored_day
 
     after = [r for r in rows if r["phase"] == "void" and r["tau_days"] > 0.0]
     sham = [r for r in rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
-    at28 = void_at(rows, 28.0)
+    at28 = void_at(rows, 28.0, since=0.0)
     out = {
         "first_void_after_obstruction_day": after[0]["tau_days"] if after else None,
+        "voiding_restored": bool(after),
         "void_volume_restored_day": restored_day(rows) if sham and after else None,
         "paper": {
             "void_volume_restored_day": 14.0,

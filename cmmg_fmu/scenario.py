@@ -62,6 +62,12 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "alpha_m": (_non_negative, "a rate >= 0 per time unit", None),
         "beta_m": (_non_negative, "a rate >= 0 per time unit", None),
         "time_unit_days": (_positive, "days per time unit of the rates, > 0", 7.0),
+        "m_smc_max": (
+            lambda x: _finite(x) and x > 1.0,
+            "the bound of the SMC mass density relative to sham, a number > 1 "
+            "(omit it for the paper's unbounded growth)",
+            math.inf,
+        ),
     },
     "output": {
         "leaky_step_hours": (_positive, "hours > 0", 1.0),
@@ -96,6 +102,7 @@ class Scenario:
     figures: bool
     obstruction: dict[str, float] | None = None
     release_day: float | None = None  # de-obstruction, days after tau = 0
+    m_smc_max: float | None = None  # bound of SMC growth (1, relative to sham); None: unbounded
     overrides: dict[str, float] = field(default_factory=dict)
     source: str = ""
 
@@ -158,6 +165,7 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
         alpha_m=float(values["growth.alpha_m"]),
         beta_m=float(values["growth.beta_m"]),
         time_unit_days=float(values["growth.time_unit_days"]),
+        m_smc_max=None if math.isinf(values["growth.m_smc_max"]) else values["growth.m_smc_max"],
         leaky_step_hours=float(values["output.leaky_step_hours"]),
         trace_days=[float(d) for d in values["output.trace_days"]],
         figures=values["output.figures"],

@@ -76,3 +76,21 @@ def test_growth_hypotheses_eqs_20_to_22(law, drivers, deficit):
 def test_unknown_growth_law_is_refused():
     with pytest.raises(ValueError, match="GF4"):
         GrowthLaw(3.6, 40.0, 5.0, DEPOSITION, 1.5, law="GF4")
+
+
+def test_bounded_smc_growth_is_logistic_and_leaves_atrophy_alone():
+    """With m_smc_max, Eqs. 20-22 with a total deficit become dm/dtau = beta m (1 - m/M):
+    m(tau) = M / (1 + (M/m0 - 1) exp(-beta tau)); a surplus (atrophy) is not bounded."""
+    bounded = GrowthLaw(3.6, 40.0, 5.0, DEPOSITION, 1.5, m_smc_max=10.0)
+    state = initial_state(LAMBDA_F, DEPOSITION, 1.5)
+    for dtau in (0.1, 1.0, 3.0):
+        m = evolve(state, bounded, Drivers(LAMBDA_F), REF, dtau).m_smc
+        assert m == pytest.approx(10.0 / (1.0 + 9.0 * math.exp(-5.0 * dtau)), rel=1e-8)
+    surplus = Drivers(LAMBDA_F, void_volume=2.0 * REF.void_volume)  # signal -1
+    m = evolve(state, bounded, surplus, REF, 0.2).m_smc
+    assert m == pytest.approx(math.exp(-5.0 * 0.2), rel=1e-8)
+
+
+def test_smc_bound_must_exceed_sham():
+    with pytest.raises(ValueError, match="m_smc_max"):
+        GrowthLaw(3.6, 40.0, 5.0, DEPOSITION, 1.5, m_smc_max=0.5)

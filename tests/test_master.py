@@ -3,12 +3,13 @@ the growth hypotheses."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 from pathlib import Path
 
 import pytest
 
-from cmmg_fmu import master, scenario
+from cmmg_fmu import master, report, scenario
 from cmmg_fmu.cli import main
 from cmmg_fmu.gr_calibration import restored_day
 from cmmg_fmu.report import void_at
@@ -167,3 +168,31 @@ def test_deobstruction_reverses_smc_growth(runs):
     assert after["m_smc"] < 0.3 * before["m_smc"]
     assert after["P_max_Pa"] < 0.25 * before["P_max_Pa"]
     assert after["R_F_mm"] == pytest.approx(before["R_F_mm"], rel=1e-3)
+
+
+def test_severe_obstruction_with_bounded_growth_stays_leaky_to_the_end(runs):
+    """P_c = 20 kPa with SMC growth bounded at 10x sham: the bladder never voids again, the
+    run reaches its end in the leaky state with finite values, and the summary says so."""
+    rows = runs("severe_obstruction")
+    after = [r for r in rows if r["tau_days"] > 0.0]
+    assert after[-1]["tau_days"] == pytest.approx(56.0, abs=1.0 / 24.0)
+    assert {r["phase"] for r in after} == {"leaky"}
+    assert all(math.isfinite(v) for r in rows for v in r.values() if isinstance(v, float))
+    m = [r["m_smc"] for r in after]
+    assert max(m) < 10.0 and m[-1] > 9.9  # approaches the bound from below
+    assert report.timeline(rows)["voiding_restored"] is False
+    four_weeks = {r["quantity"]: r["this_run"] for r in report.target_table(rows, True)[1::2]}
+    assert four_weeks["void volume (ml)"] is None  # no void to report, not a sham one
+
+
+def test_the_paper_growth_overcomes_the_same_obstruction(bladder_fmu):
+    """Without the bound (the paper's Eqs. 20-22) the SMC grows past 10x sham in the leaky
+    state and the 20 kPa obstruction is voided against again: the reason for decision 22."""
+    sc = load("severe_obstruction", m_smc_max=None, days=40.0)
+    rows = master.run(sc, bladder_fmu).rows
+    voids = [r for r in rows if r["phase"] == "void" and r["tau_days"] > 0.0]
+    assert voids, "expected voiding to return without the SMC bound"
+    assert 28.0 < voids[0]["tau_days"] < 40.0
+    assert voids[0]["P_max_Pa"] > 20000.0
+    leaky = [r for r in rows if r["phase"] == "leaky"]
+    assert leaky[-1]["m_smc"] > 10.0

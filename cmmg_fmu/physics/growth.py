@@ -10,6 +10,7 @@ seconds per unit).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from scipy.integrate import solve_ivp
@@ -26,6 +27,8 @@ class GrowthLaw:
     ``alpha_c``, ``alpha_m``, ``beta_m`` are rates per time unit (Eqs. 15-17, 19, 20-22);
     ``deposition`` maps a layer to its homeostatic fibre stretches (min, mode, max) (Table 6);
     ``law`` is GF1 (volume voided), GF2 (mean flow) or GF3 (contractile range).
+    ``m_smc_max`` (1, relative to sham) bounds SMC growth logistically; the paper's laws are
+    unbounded (``inf``, the default), see ``smc_growth_rate``.
     """
 
     alpha_c: float
@@ -35,10 +38,13 @@ class GrowthLaw:
     lambda_m_h: float
     law: str = "GF1"
     time_unit: float = 7 * 86400.0  # s per unit of tau
+    m_smc_max: float = math.inf  # 1, SMC mass density bound (our extension; inf = paper)
 
     def __post_init__(self) -> None:
         if self.law not in GROWTH_LAWS:
             raise ValueError(f"growth law {self.law!r} is not one of {', '.join(GROWTH_LAWS)}")
+        if not self.m_smc_max > 1.0:
+            raise ValueError(f"m_smc_max = {self.m_smc_max!r} must be > 1 (the sham value)")
 
 
 @dataclass(frozen=True)
@@ -123,8 +129,23 @@ def rates(y, law: GrowthLaw, drivers: Drivers, signal: float) -> list[float]:
         ]
     lam_Rm, m_smc = y[9], y[10]
     out.append(law.alpha_m * (lam_F / lam_Rm - law.lambda_m_h) / law.lambda_m_h)  # Eq. 19
-    out.append(law.beta_m * m_smc * signal)  # Eqs. 20-22
+    out.append(smc_growth_rate(law, m_smc, signal))
     return out
+
+
+def smc_growth_rate(law: GrowthLaw, m_smc: float, signal: float) -> float:
+    """dm_smc/dtau: Eqs. 20-22, beta_m m_smc signal, with growth slowed by 1 - m_smc/m_smc_max.
+
+    Eqs. 20-22 grow SMC exponentially for as long as the deficit lasts; in the leaky state the
+    deficit is total (signal 1), so an obstruction of any height is overcome in the end by
+    unbounded hypertrophy (docs/model.md, decision 22). The logistic factor, applied to growth
+    only (atrophy is left as the paper has it), is the option of a tissue that cannot
+    hypertrophy without limit; with the default m_smc_max = inf it is exactly 1.
+    """
+    rate = law.beta_m * m_smc * signal
+    if signal > 0.0:
+        rate *= 1.0 - m_smc / law.m_smc_max
+    return rate
 
 
 def evolve(
