@@ -10,6 +10,9 @@ import time
 from pathlib import Path
 
 import pytest
+from fmpy.fmi1 import FMICallException
+
+from cmmg_fmu.physics import micturition
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "boo_gf1.toml"
@@ -103,3 +106,23 @@ def test_a_year_of_boo_growth_and_remodelling_stays_finite(bladder_fmu):
     assert rows[-1]["tau_days"] > 360.0
     assert all(math.isfinite(v) for r in rows for v in r.values() if isinstance(v, float))
     assert rows[-1]["void_volume_ml"] == pytest.approx(0.836, rel=0.01)  # still homeostatic
+
+
+def test_a_failing_cycle_is_an_fmi_error_naming_where(driver, monkeypatch):
+    """A cycle that cannot finish a step (here: the event-loop guard, lowered so that a 10-day
+    step trips it) gives fmi2Error with a message naming the phase and the time, and reset
+    makes the instance usable again. The FMU runs on the host's copy of cmmg_fmu."""
+    driver.start()
+    monkeypatch.setattr(micturition, "MAX_TRANSITIONS", 20)
+    with pytest.raises(FMICallException) as err:
+        driver.step(10 * 86400.0)
+    assert err.value.status == 3  # fmi2Error
+    failed = [m for s, m in driver.messages if s == 3]
+    assert failed and "IntegrationError" in failed[-1]
+    assert "more than 20 events before t = 864000.0 s (phase" in failed[-1]
+    monkeypatch.undo()
+    driver.slave.reset()
+    driver.t = 0.0
+    driver.start()
+    driver.step(2 * 86400.0)
+    assert driver.get("cycle_count") == 2
