@@ -1,4 +1,4 @@
-"""``python -m fmu_build --out DIR`` builds ``DIR/CMMGBladder.fmu``."""
+"""``python -m fmu_build --out DIR`` builds ``DIR/CMMGBladder.fmu`` (``--slave all``: every FMU)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import argparse
 import logging
 import sys
 
-from .build import BuildError, build_fmu
+from .build import SLAVES, BuildError, build_fmu
 from .model_description import ModelDescriptionError
 
 
@@ -16,12 +16,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--slave",
         default="bladder",
-        help="slave name (cmmg_fmu/fmu/<name>_slave.py) or path to a slave script",
+        help=f"'all', a slave name ({', '.join(SLAVES)}: cmmg_fmu/fmu/<name>_slave.py) "
+        "or a path to a slave script",
     )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
+    slaves = list(SLAVES) if args.slave == "all" else [args.slave]
     try:
-        build_fmu(args.out, args.slave)
+        for slave in slaves:
+            build_fmu(args.out, slave)
     except (BuildError, ModelDescriptionError) as err:
         print(f"fmu_build: {err}", file=sys.stderr)
         return 1

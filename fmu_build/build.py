@@ -42,6 +42,16 @@ PACKAGE_SUBSET = ("__init__.py", "physics", "parameters", "fmu")
 PLATFORM = "linux64"  # the only platform the shim is written for (dlfcn, ELF)
 
 
+#: Every FMU of the project: slave name -> FMU file name.
+SLAVES = {
+    "bladder": "CMMGBladder.fmu",
+    "linear_urethra": "LinearUrethra.fmu",
+    "purr_urethra": "PURRUrethra.fmu",
+    "griffiths_urethra": "GriffithsUrethra.fmu",
+    "diurnal_inflow": "DiurnalInflow.fmu",
+}
+
+
 class BuildError(RuntimeError):
     """The FMU cannot be built; the message says what is missing or wrong."""
 
@@ -146,7 +156,16 @@ def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
         log.warning("status shim compiler output:\n%s", result.stderr.strip())
 
 
-def _post_process(raw: Path, target: Path, compiler: str, work: Path) -> None:
+def _interface_table(staged: Path) -> list:
+    """The slave script's interface table: its module-level ``VARIABLES``."""
+    module = sys.modules.get(staged.stem)
+    table = getattr(module, "VARIABLES", None)
+    if not table:
+        raise BuildError(f"slave script {staged.name} defines no VARIABLES interface table")
+    return list(table)
+
+
+def _post_process(raw: Path, target: Path, compiler: str, work: Path, variables: list) -> None:
     """Write ``target`` from pythonfmu's FMU ``raw`` with the shim and the new description."""
     with zipfile.ZipFile(raw) as source:
         description = source.read("modelDescription.xml")
@@ -160,7 +179,7 @@ def _post_process(raw: Path, target: Path, compiler: str, work: Path) -> None:
             raise BuildError(f"pythonfmu's FMU has no {binary}")
         shim = work / f"{identifier}.so"
         _compile_shim(compiler, identifier, guid, shim)
-        new_description = rewrite_model_description(description)
+        new_description = rewrite_model_description(description, variables)
 
         with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as out:
             out.writestr("modelDescription.xml", new_description)
@@ -197,8 +216,9 @@ def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
     """Build the FMU of ``slave`` into ``out_dir`` and return its path.
 
     ``slave`` names a script ``cmmg_fmu/fmu/<slave>_slave.py`` or is a path to a slave
-    script; inside the FMU it becomes the module ``cmmg_<script stem>``. The FMU is named after
-    the slave class (``CMMGBladder.fmu``). Raises BuildError (no compiler, wrong platform,
+    script; inside the FMU it becomes the module ``cmmg_<script stem>``. The script defines
+    ``VARIABLES``, its interface table. The FMU is named after the slave class
+    (``CMMGBladder.fmu``, ``LinearUrethra.fmu``, ...; see ``SLAVES``). Raises BuildError (no compiler, wrong platform,
     missing files) or ModelDescriptionError (slave and interface table disagree).
     """
     _check_platform()
@@ -218,13 +238,14 @@ def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
                     staged, dest=work / "raw", project_files=[stage / PACKAGE_DIR.name]
                 )
             )
+            variables = _interface_table(staged)
         final = out_dir / raw.name
         # Same directory as the result, so that os.replace is an atomic rename.
         fd, partial = tempfile.mkstemp(prefix=f".{raw.name}.", suffix=".partial", dir=out_dir)
         os.close(fd)
         os.chmod(partial, 0o644)  # mkstemp's 0600 would make the FMU private to its builder
         try:
-            _post_process(raw, Path(partial), compiler, work)
+            _post_process(raw, Path(partial), compiler, work, variables)
             os.replace(partial, final)
         except BaseException:
             Path(partial).unlink(missing_ok=True)

@@ -230,11 +230,18 @@ def rewrite_model_description(
             initial_unknowns.append(index)
 
     structure = ET.SubElement(root, "ModelStructure")
+    positions = {sv.get("name"): i for i, sv in enumerate(scalars, start=1)}
     for tag, indices in (("Outputs", outputs), ("InitialUnknowns", initial_unknowns)):
         if indices:
             group = ET.SubElement(structure, tag)
             for index in indices:
-                ET.SubElement(group, "Unknown", index=str(index))
+                attrib = {"index": str(index)}
+                depends = table[scalars[index - 1].get("name")].extra.get("depends_on")
+                if depends is not None and tag == "Outputs":
+                    # declared direct feedthrough (a urethra's Q on its P)
+                    attrib["dependencies"] = " ".join(str(positions[n]) for n in depends)
+                    attrib["dependenciesKind"] = " ".join("dependent" for _ in depends)
+                ET.SubElement(group, "Unknown", attrib)
 
     if problems:
         raise ModelDescriptionError("invalid interface table:\n  " + "\n  ".join(problems))

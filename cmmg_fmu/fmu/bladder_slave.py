@@ -33,7 +33,8 @@ from cmmg_fmu.parameters import (
 )
 from cmmg_fmu.parameters import get as get_parameter_set
 from cmmg_fmu.physics.membrane import LAYER_NAMES
-from cmmg_fmu.physics.micturition import InputsError, Micturition, VoidMetrics
+from cmmg_fmu.physics.external_outlet import ExternalOutlet, OutletInputs
+from cmmg_fmu.physics.micturition import Inputs, InputsError, Micturition, VoidMetrics
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 NO_EVENT = 1e300  # t_next_event when no event is pending (FMI outputs must be finite)
@@ -56,6 +57,14 @@ _DISPLAY_TO_STATE = {  # output name -> key of VoidMetrics
         "t_end",
     )
 }
+
+
+def _cycle_inputs(v: dict) -> Inputs:
+    """The cycle's inputs; with an external outlet they carry the urethra's flow Q_out."""
+    inputs = inputs_from_values(v)
+    if v["external_outlet"]:
+        return OutletInputs(**vars(inputs), Q_out=v["Q_out"])
+    return inputs
 
 
 class ParameterError(ValueError):
@@ -227,15 +236,16 @@ class CMMGBladder(Fmi2Slave):
         else:
             self._cycle.update(
                 bladder_from_values(self._values),
-                inputs_from_values(self._values),
+                _cycle_inputs(self._values),
                 settings_from_values(self._values),
             )
         self._applied = dict(self._values)
 
-    def _make_cycle(self, v: dict) -> Micturition:
-        return Micturition(
+    def _make_cycle(self, v: dict) -> Micturition | ExternalOutlet:
+        cycle = ExternalOutlet if v["external_outlet"] else Micturition
+        return cycle(
             bladder_from_values(v),
-            inputs_from_values(v),
+            _cycle_inputs(v),
             settings_from_values(v),
             V_start=v["V_start"],
             t_start=getattr(self, "_start_time", 0.0),

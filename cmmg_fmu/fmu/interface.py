@@ -19,6 +19,10 @@ UNITS: dict[str, tuple[dict[str, int], dict[str, float]]] = {
     "m": ({"m": 1}, {"mm": 1e3}),
     "s": ({"s": 1}, {"min": 1.0 / 60.0, "h": 1.0 / 3600.0, "d": 1.0 / 86400.0}),
     "1": ({}, {}),
+    # urethra and inflow FMUs (cmmg_fmu/fmu/urethra_slaves.py)
+    "m6/(Pa.s2)": ({"kg": -1, "m": 7}, {}),
+    "m2/Pa": ({"kg": -1, "m": 3, "s": 2}, {}),
+    "kg/m3": ({"kg": 1, "m": -3}, {}),
 }
 
 #: Cycle phases reported by the ``phase`` output.
@@ -395,6 +399,25 @@ VARIABLES: list[Variable] = [
         "rtol",
         min=1e-12,
         max=1e-3,
+    ),
+    # --- external outlet (co-simulation with a urethra FMU; docs/model.md) ------------------
+    _inp(
+        "Q_out",
+        "m3/s",
+        "ml/s",
+        "Outflow computed by a connected urethra model from P; used only when external_outlet "
+        "is true (then P_c is the outlet's opening pressure for the leak and armed logic)",
+        "Q_out",
+        min=0.0,
+    ),
+    _par(
+        "external_outlet",
+        "1",
+        None,
+        "If true, the outflow is the Q_out input (a urethra FMU); if false, the internal "
+        "linear urethra of Eq. 13 with alpha and P_c",
+        "external_outlet",
+        type="Boolean",
     ),
 ]
 

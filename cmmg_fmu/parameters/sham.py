@@ -103,6 +103,8 @@ SHAM = ParameterSet(
         "V_start": Parameter(V_RES, "m3", "start empty at the sham residual volume (Table 2)"),
         "membrane_folding": Parameter(True, "1", "MODEL_NOTES 1: no compressive stress"),
         "external_stimulus": Parameter(False, "1", "internal reflex of Eq. 12 by default"),
+        "Q_out": Parameter(0.0, "m3/s", "external outlet input, no flow until a urethra sets it"),
+        "external_outlet": Parameter(False, "1", "internal linear urethra (Eq. 13) by default"),
         "rtol": Parameter(1e-6, "1", "numerical setting: 1e-8 changes void metrics by < 1e-5"),
     },
 )

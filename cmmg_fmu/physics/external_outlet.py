@@ -1,0 +1,384 @@
+"""The micturition cycle with the outflow as an input: the bladder side of a co-simulated outlet.
+
+``ExternalOutlet`` has the public interface of ``micturition.Micturition`` (advance, update,
+volumes, outputs, next_event_time, can_void, get_state/set_state, ``.state``) so that the FMU
+can run either. Here the urethra is another FMU: the host reads the bladder's pressure P,
+asks its urethra model for the flow, and sets it as ``Q_out`` [m3/s], held constant until the
+host sets it again. With Q_in and Q_out constant over a segment the volume is closed form,
+V(t) = V0 + (Q_in - Q_out)(t - t0), clipped at V = 0 (an empty bladder passes at most Q_in).
+
+Events inside a segment (the cycle stops on them and reports them as ``t_next_event``):
+trigger (armed and the stretch reaches lambda_Rm lambda_m,h), leak onset (the passive pressure
+reaches the ``P_c`` input, which here means the outlet's opening pressure as the host sets it),
+empty, failed contraction (the stimulus ramp reaches S_FULL without flow) and relaxation end
+(S reaches S_OFF). The flow-driven transitions of Micturition (flow start, flow peak, Q_crit,
+flow stop) are decided by the host's flow and so happen when the input changes (``update``):
+CONTRACTION with Q_out > 0 starts the void; Q_out below the running maximum marks the peak;
+Q_out < Q_crit_fraction Q_max after the peak starts the stimulus decay (t_crit of Eq. 12);
+Q_out = 0 while VOIDING ends the void. Outside an episode, Q_out > 0 is leaking.
+
+Why explicit coupling, and what it costs: the urethra is a black box behind FMI (a user's
+prostate or sphincter model), so the bladder cannot integrate dV/dt = Q_in - Q(P(V)) with its
+own event location as the internal urethra does. The flow is sampled at the coupling step h
+(P at the start of a step gives Q for the whole step: explicit Gauss-Seidel), so results
+depend on h, unlike the internal urethra: flow start and stop are found to within h, P_max
+and Q_max are sampled at step points, and the volume lags by O(h / tau_void) with tau_void =
+alpha dV/dP ~ seconds. Measured with the sham bladder and LinearUrethra.fmu
+(tests/test_outlet.py): at h = 10 ms the void's volume, duration, peak pressure and peak flow
+differ from the internal urethra's by < 0.1 %; see docs/model.md for the numbers.
+
+External stimulus (``CycleSettings.external_stimulus``) is not supported in this mode.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from scipy.optimize import brentq
+
+from .constitutive import stimulus_decay, stimulus_ramp
+from .membrane import Bladder, radius_from_volume
+from .micturition import (
+    CONTRACTION,
+    FILLING,
+    LEAK_RTOL,
+    LEAKING,
+    MAX_TRANSITIONS,
+    RELAXATION,
+    S_FULL,
+    S_OFF,
+    VOIDING,
+    CycleSettings,
+    CycleState,
+    Inputs,
+    InputsError,
+    IntegrationError,
+    VoidMetrics,
+)
+
+EPISODE = (CONTRACTION, VOIDING, RELAXATION)
+
+
+@dataclass
+class OutletInputs(Inputs):
+    """Boundary conditions with the outflow given by a connected urethra model."""
+
+    Q_out: float = 0.0  # m3/s, outflow computed by the urethra from the bladder's P
+
+    def check(self) -> None:
+        """Raise InputsError naming the first input out of its range (Q_out >= 0 too)."""
+        super().check()
+        if not math.isfinite(self.Q_out):
+            raise InputsError(f"Q_out = {self.Q_out!r} is not a finite number")
+        if self.Q_out < 0.0:
+            raise InputsError(f"Q_out = {self.Q_out!r} m3/s must be >= 0")
+
+
+@dataclass(frozen=True)
+class _Segment:
+    """Constant-rate trajectory from local time tau0 to tau_stop (event or inf)."""
+
+    tau0: float
+    tau_stop: float
+    event: str | None
+    V0: float
+    V_out0: float
+    q_net: float  # m3/s, dV/dt
+    q_out: float  # m3/s, outflow actually passed (<= Q_in once empty)
+
+    def eval(self, tau: float) -> tuple[float, float]:
+        dt = min(max(tau, self.tau0), self.tau_stop) - self.tau0
+        return max(self.V0 + self.q_net * dt, 0.0), self.V_out0 + self.q_out * dt
+
+
+class ExternalOutlet:
+    """The micturition cycle of one bladder whose outflow is the input ``Q_out``."""
+
+    def __init__(
+        self,
+        bladder: Bladder,
+        inputs: OutletInputs,
+        settings: CycleSettings | None = None,
+        V_start: float | None = None,
+        t_start: float = 0.0,
+    ):
+        self.settings = settings or CycleSettings()
+        self._check(inputs, self.settings)
+        self.bladder, self.inputs = bladder, inputs
+        V = bladder.V_0 if V_start is None else V_start
+        self.state = CycleState(t=t_start, t_ref=t_start, V0=V)
+        self._segment: _Segment | None = None
+        self._dispatch()
+
+    @staticmethod
+    def _check(inputs: Inputs, settings: CycleSettings) -> None:
+        if not isinstance(inputs, OutletInputs):
+            raise InputsError("the external outlet needs OutletInputs (with Q_out)")
+        inputs.check()
+        if settings.external_stimulus:
+            raise InputsError(
+                "external_stimulus = true is not supported with external_outlet = true"
+            )
+
+    # ----------------------------------------------------------------- public interface
+    def advance(self, t_end: float) -> None:
+        """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
+        s = self.state
+        for _ in range(MAX_TRANSITIONS):
+            seg = self._current()
+            if s.t_ref + seg.tau_stop > t_end:
+                s.t = t_end
+                self._sample_pressure(t_end - s.t_ref)
+                return
+            s.t = s.t_ref + seg.tau_stop
+            self._transition(seg)
+        raise IntegrationError(
+            f"more than {MAX_TRANSITIONS} events before t = {t_end} s (phase {s.phase})"
+        )
+
+    def update(
+        self,
+        bladder: Bladder | None = None,
+        inputs: OutletInputs | None = None,
+        settings: CycleSettings | None = None,
+    ) -> None:
+        """Change parameters or inputs (Q_out among them) at the current time."""
+        new = (bladder or self.bladder, inputs or self.inputs, settings or self.settings)
+        self._check(new[1], new[2])
+        if new == (self.bladder, self.inputs, self.settings):
+            return
+        tau = self.state.t - self.state.t_ref
+        self._set_origin(tau)
+        self._sample_pressure(tau)
+        self.bladder, self.inputs, self.settings = new
+        self._segment = None
+        self._flow_transitions(tau)
+        self._dispatch()
+
+    def volumes(self) -> tuple[float, float, float]:
+        """(V, cumulative outflow, cumulative inflow) in m3 at the current time."""
+        return self._volumes(self.state.t - self.state.t_ref)
+
+    def outputs(self) -> dict[str, float]:
+        """Observable quantities at the current time (SI units); Q is the outflow passed."""
+        V, V_out, V_in = self.volumes()
+        lam = self.bladder.stretch(V)
+        S = self._stimulus(self.state.t - self.state.t_ref)
+        P_pass = self.bladder.passive_pressure(lam)
+        P_act = self.bladder.active_pressure(lam, S)
+        return {
+            "P": P_pass + P_act,
+            "Q": self._current().q_out,
+            "V": V,
+            "R": radius_from_volume(V),
+            "lambda": lam,
+            "lambda_m": lam / self.bladder.lambda_Rm,
+            "S": S,
+            "P_passive": P_pass,
+            "P_active": P_act,
+            "V_outflow": V_out,
+            "V_inflow": V_in,
+        }
+
+    def next_event_time(self) -> float:
+        """Time (s) of the next event at constant inputs; inf if none."""
+        seg = self._current()
+        return math.inf if seg.event is None else self.state.t_ref + seg.tau_stop
+
+    def can_void(self) -> bool:
+        """Can a full contraction void to lambda_m_h - leak_exit_margin against P_c?"""
+        b = self.bladder
+        lam = b.lambda_Rm * (b.lambda_m_h - self.settings.leak_exit_margin)
+        return b.pressure(lam, 1.0) > self.inputs.P_c
+
+    def get_state(self) -> dict:
+        """The whole state as plain data (JSON-serialisable)."""
+        return self.state.to_dict()
+
+    def set_state(self, data: dict) -> None:
+        """Restore a state from ``get_state``; parameters and inputs must be restored too."""
+        self.state = CycleState.from_dict(data)
+        self._segment = None
+
+    # ----------------------------------------------------------------- stimulus, pressure
+    def _stimulus(self, tau: float) -> float:
+        """Stimulus S at local time tau (Eq. 12)."""
+        s = self.state
+        if s.phase in (FILLING, LEAKING):
+            return 0.0
+        if tau >= s.tau_crit:  # False while tau_crit is nan
+            return stimulus_decay(tau - s.tau_crit, s.S_crit, self.settings.k_m2)
+        return stimulus_ramp(tau, self.settings.k_m1)
+
+    def _pressure(self, tau: float) -> float:
+        V, _, _ = self._volumes(tau)
+        b = self.bladder
+        return b.pressure(b.stretch(V), self._stimulus(tau))
+
+    def _sample_pressure(self, tau: float) -> None:
+        """P_max of an episode is the largest pressure at segment ends and event points."""
+        if self.state.phase in (CONTRACTION, VOIDING):
+            self.state.P_max = max(self.state.P_max, self._pressure(tau))
+
+    # ----------------------------------------------------------------- segments
+    def _current(self) -> _Segment:
+        if self._segment is None:
+            self._segment = self._build()
+        return self._segment
+
+    def _volumes(self, tau: float) -> tuple[float, float, float]:
+        s = self.state
+        V, V_out = self._current().eval(tau)
+        return V, V_out, s.V_in0 + self.inputs.Q_in * (tau - s.tau0)
+
+    def _set_origin(self, tau: float) -> None:
+        s = self.state
+        s.V0, s.V_out0, s.V_in0 = self._volumes(tau)
+        s.tau0 = tau
+        self._segment = None
+        if s.phase in (FILLING, LEAKING):
+            s.t_ref, s.tau0 = s.t_ref + s.tau0, 0.0  # outside episodes time does not matter
+
+    def _build(self) -> _Segment:
+        s, q_in = self.state, self.inputs.Q_in
+        q_out = self.inputs.Q_out
+        if s.V0 <= 0.0:
+            q_out = min(q_out, q_in)
+        q_net = q_in - q_out
+        candidates = [(math.inf, None)]
+        if q_net < 0.0:
+            candidates.append((s.tau0 + s.V0 / -q_net, "empty"))
+        if s.phase in (FILLING, LEAKING) and q_net > 0.0:
+            if s.armed:
+                V_trigger = self.bladder.trigger_volume()
+                candidates.append((s.tau0 + max(V_trigger - s.V0, 0.0) / q_net, "trigger"))
+            if s.phase == FILLING:
+                V_leak = self._leak_onset_volume(s.V0)
+                if V_leak is not None:
+                    candidates.append((s.tau0 + max(V_leak - s.V0, 0.0) / q_net, "leak_start"))
+        elif s.phase == CONTRACTION:
+            tau_full = self.settings.k_m1 * (1.0 / (1.0 - S_FULL) - 1.0) ** 0.25
+            candidates.append((max(tau_full, s.tau0), "failed"))
+        elif s.phase == RELAXATION:
+            candidates.append((max(s.tau_relax_end, s.tau0), "relaxed"))
+        tau_stop, event = min(candidates, key=lambda c: c[0])
+        return _Segment(s.tau0, tau_stop, event, s.V0, s.V_out0, q_net, q_out)
+
+    def _leak_onset_volume(self, V: float) -> float | None:
+        """First volume >= V at which the passive pressure reaches P_c, or None."""
+        b, P_open = self.bladder, self.inputs.P_c
+        lam = b.stretch(V)
+        if b.passive_pressure(lam) >= P_open:
+            return V
+        lo = lam
+        while lo < 50.0:
+            hi = lo * 1.02 + 1e-3
+            if b.passive_pressure(hi) >= P_open:
+                root = brentq(lambda x: b.passive_pressure(x) - P_open, lo, hi, xtol=1e-14)
+                return b.volume(root)
+            lo = hi
+        return None
+
+    # ----------------------------------------------------------------- transitions
+    def _transition(self, seg: _Segment) -> None:
+        tau = seg.tau_stop
+        self._set_origin(tau)
+        s = self.state
+        if seg.event == "empty":
+            s.V0 = 0.0
+        elif seg.event == "trigger":
+            self._start_contraction()
+        elif seg.event == "leak_start":
+            s.phase = LEAKING
+        elif seg.event == "failed":
+            s.failed_contractions += 1
+            s.armed = False
+            self._start_relaxation(tau)
+        elif seg.event == "relaxed":
+            s.phase = FILLING
+            s.t_ref, s.tau0 = s.t_ref + s.tau0, 0.0
+        self._dispatch()
+
+    def _flow_transitions(self, tau: float) -> None:
+        """Transitions decided by the host's flow, applied when Q_out changes."""
+        s, q = self.state, self.inputs.Q_out
+        if s.phase == CONTRACTION and q > 0.0:
+            self._start_flow(tau)
+        elif s.phase == VOIDING:
+            if q < s.Q_max:
+                s.peak_found = True
+            s.Q_max = max(s.Q_max, q)
+            if q == 0.0:
+                self._end_void(tau)
+            elif s.peak_found and math.isnan(s.tau_crit):
+                if q < self.settings.Q_crit_fraction * s.Q_max:
+                    s.tau_crit, s.S_crit = tau, self._stimulus(tau)
+
+    def _dispatch(self) -> None:
+        """Apply the conditions that hold at a segment's origin."""
+        s, b = self.state, self.bladder
+        if s.phase in (FILLING, LEAKING):
+            if not s.armed and self.can_void():
+                s.armed = True
+            lam = b.stretch(s.V0)
+            if s.armed and lam >= b.lambda_Rm * b.lambda_m_h:
+                self._start_contraction()
+            else:
+                open_ = b.passive_pressure(lam) >= self.inputs.P_c * (1.0 - LEAK_RTOL)
+                s.phase = LEAKING if (self.inputs.Q_out > 0.0 or open_) else FILLING
+        if s.phase == CONTRACTION and self.inputs.Q_out > 0.0:
+            self._start_flow(s.tau0)
+        self._segment = None
+
+    def _start_contraction(self) -> None:
+        """A new episode: local time restarts at the trigger."""
+        s, b = self.state, self.bladder
+        s.t_ref, s.tau0 = s.t_ref + s.tau0, 0.0
+        lam = b.stretch(s.V0)
+        s.phase = CONTRACTION
+        s.tau_flow_start, s.tau_crit, s.S_crit = math.nan, math.nan, 0.0
+        s.peak_found, s.Q_max, s.V_out_trigger = False, 0.0, s.V_out0
+        s.P_max = b.passive_pressure(lam)
+        s.onset = {
+            "P_fill_max": s.P_max,
+            "lambda_F": lam,
+            "lambda_m_F": lam / b.lambda_Rm,
+            "t_trigger": s.t_ref,
+        }
+
+    def _start_flow(self, tau: float) -> None:
+        s = self.state
+        s.phase, s.tau_flow_start = VOIDING, tau
+        s.Q_max = max(s.Q_max, self.inputs.Q_out)
+
+    def _end_void(self, tau: float) -> None:
+        s, b = self.state, self.bladder
+        lam = b.stretch(s.V0)
+        volume = s.V_out0 - s.V_out_trigger
+        duration = tau - s.tau_flow_start
+        s.last = asdict(
+            VoidMetrics(
+                volume=volume,
+                residual=s.V0,
+                duration=duration,
+                Q_max=s.Q_max,
+                Q_mean=volume / duration if duration > 0.0 else 0.0,
+                P_max=s.P_max,
+                lambda_V=lam,
+                lambda_m_V=lam / b.lambda_Rm,
+                t_end=s.t_ref + tau,
+                **s.onset,
+            )
+        )
+        s.cycle_count += 1
+        s.armed = True
+        self._start_relaxation(tau)
+
+    def _start_relaxation(self, tau: float) -> None:
+        s, st = self.state, self.settings
+        if math.isnan(s.tau_crit):
+            s.S_crit = self._stimulus(tau)
+            s.tau_crit = tau
+        s.phase = RELAXATION
+        s.tau_relax_end = s.tau_crit + st.k_m2 * max(s.S_crit / S_OFF - 1.0, 0.0) ** 0.25
