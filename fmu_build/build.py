@@ -218,8 +218,9 @@ def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
     ``slave`` names a script ``cmmg_fmu/fmu/<slave>_slave.py`` or is a path to a slave
     script; inside the FMU it becomes the module ``cmmg_<script stem>``. The script defines
     ``VARIABLES``, its interface table. The FMU is named after the slave class
-    (``CMMGBladder.fmu``, ``LinearUrethra.fmu``, ...; see ``SLAVES``). Raises BuildError (no compiler, wrong platform,
-    missing files) or ModelDescriptionError (slave and interface table disagree).
+    (``CMMGBladder.fmu``, ``LinearUrethra.fmu``, ...; see ``SLAVES``). Raises BuildError (no
+    compiler, wrong platform, missing files) or ModelDescriptionError (slave and interface
+    table disagree).
     """
     _check_platform()
     compiler = find_compiler()  # before any work: no compiler, no FMU

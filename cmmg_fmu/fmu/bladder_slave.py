@@ -32,8 +32,8 @@ from cmmg_fmu.parameters import (
     settings_from_values,
 )
 from cmmg_fmu.parameters import get as get_parameter_set
-from cmmg_fmu.physics.membrane import LAYER_NAMES
 from cmmg_fmu.physics.external_outlet import ExternalOutlet, OutletInputs
+from cmmg_fmu.physics.membrane import LAYER_NAMES
 from cmmg_fmu.physics.micturition import Inputs, InputsError, Micturition, VoidMetrics
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}

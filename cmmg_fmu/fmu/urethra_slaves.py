@@ -93,7 +93,8 @@ GRIFFITHS_VARIABLES = [
     _param("c_A", "m2/Pa", None, "Tube-law compliance, A = c_A (p - p_open) (Griffiths 1971); > 0",
            griffiths_compliance(Q_REF, DP_REF),
            "our calibration: passes Q_REF at Eq. 13's sham pressure", min=0.0, positive=True),
-    _param("rho", "kg/m3", None, "Urine density", RHO_URINE, "urine ~ water", min=0.0, positive=True),
+    _param("rho", "kg/m3", None, "Urine density", RHO_URINE, "urine ~ water", min=0.0,
+           positive=True),
 ]  # fmt: skip
 
 DIURNAL_VARIABLES = [
@@ -108,7 +109,8 @@ DIURNAL_VARIABLES = [
            "illustrative (rats produce more urine in their active, dark phase)", 0.0, 1.0),
     _param("t_peak", "s", "h", "Time of peak production within the period", 0.0,
            "illustrative", min=0.0),
-    _param("period", "s", "h", "Period of the rhythm", DAY, "circadian: one day", min=1.0, positive=True),
+    _param("period", "s", "h", "Period of the rhythm", DAY, "circadian: one day", min=1.0,
+           positive=True),
 ]  # fmt: skip
 
 
