@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .host import FMUHost
+from .outlet import make_host
 from .parameters import get as get_parameter_set
 from .parameters.sham import DEPOSITION
 from .physics.growth import (
@@ -89,7 +90,7 @@ def run(
     result is identical to an uninterrupted run.
     """
     values = get_parameter_set(scenario.parameters).values() | scenario.overrides
-    host = FMUHost(fmu_path, instance_name=scenario.name)
+    host = make_host(scenario, fmu_path, instance_name=scenario.name)
     try:
         r = _Run(scenario, values, host, progress)
         r.checkpoint = Path(checkpoint) if checkpoint else None

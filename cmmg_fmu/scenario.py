@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from .coupling_config import CouplingError, parse_inflow, parse_urethra
 from .parameters import get as get_parameter_set
 from .parameters import read_toml
 from .physics.growth import GROWTH_LAWS
@@ -74,7 +75,8 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     },
 }
 #: [parameters] holds overrides of the parameter set's values (SI units).
-TABLES = ("protocol", "obstruction", "growth", "output", "parameters")
+#: [urethra] and [inflow] are validated by cmmg_fmu.coupling_config.
+TABLES = ("protocol", "obstruction", "growth", "output", "parameters", "urethra", "inflow")
 
 
 @dataclass
@@ -98,6 +100,8 @@ class Scenario:
     release_day: float | None = None  # de-obstruction, days after tau = 0
     overrides: dict[str, float] = field(default_factory=dict)
     source: str = ""
+    urethra: dict | None = None  # None: the internal urethra (coupling_config.parse_urethra)
+    inflow: dict | None = None  # None: the parameter set's constant Q_in
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -147,6 +151,11 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
     if parameter_set.endswith(".toml"):  # a parameter file, relative to the scenario file
         parameter_set = str(Path(source).parent / parameter_set)
     _check_parameter_set(parameter_set, overrides, source)
+    try:
+        urethra = parse_urethra(data.get("urethra", {}), source, "obstruction" in data)
+        inflow = parse_inflow(data["inflow"], source) if "inflow" in data else None
+    except CouplingError as err:
+        raise ScenarioError(str(err)) from None
     return Scenario(
         name=values["name"],
         description=values["description"],
@@ -169,6 +178,8 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
         release_day=float(values.get("obstruction.release_day", 0.0)) or None,
         overrides={k: float(v) for k, v in overrides.items()},
         source=source,
+        urethra=urethra,
+        inflow=inflow,
     )
 
 
