@@ -10,7 +10,35 @@ from pathlib import Path
 def _build(args) -> int:
     from fmu_build.__main__ import main as build_main
 
-    return build_main(["--out", args.out])
+    return build_main(["--out", args.out, "--slave", args.model])
+
+
+def _outlets(args) -> int:
+    import json
+
+    from fmu_build import build_fmu
+
+    from .coupling_config import URETHRA_MODELS
+    from .outlet_compare import compare, pressure_flow_figure
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for slave in ("bladder", *(s for s, _ in URETHRA_MODELS.values())):
+        build_fmu(out / "fmu", slave)
+    runs = compare(out / "fmu")
+    pressure_flow_figure(runs, out / "pressure_flow.png")
+    (out / "outlets.json").write_text(json.dumps(runs, indent=1))
+    print(f"{'urethra':<10} {'setting':<13} {'volume ml':>9} {'residual ml':>11} "
+          f"{'duration s':>10} {'Q_max ml/s':>10} {'P_max kPa':>9}")  # fmt: skip
+    for r in runs:
+        m = r["metrics"]
+        print(
+            f"{r['model']:<10} {r['setting']:<13} {m['volume'] / 1e-6:9.4f} "
+            f"{m['residual'] / 1e-6:11.4f} {m['duration']:10.2f} {m['Q_max'] / 1e-6:10.4f} "
+            f"{m['P_max'] / 1e3:9.3f}"
+        )
+    print(f"figure {out / 'pressure_flow.png'}, data {out / 'outlets.json'}")
+    return 0
 
 
 def _calibrate_alpha(args) -> int:
@@ -77,6 +105,8 @@ def _run(args) -> int:
         return 2
     partial.mkdir(parents=True, exist_ok=True)
     fmu = Path(args.fmu) if args.fmu else build_fmu(out.parent / "fmu")
+    if not args.fmu:
+        _build_coupled(sc, fmu.parent)
     total = sc.sham_days + sc.days
     with tqdm(total=round(total, 3), unit="day", desc=sc.name) as bar:
 
@@ -121,6 +151,19 @@ def _run(args) -> int:
         )
         print(f"  {row['when']:<8} {row['quantity']:<26} {row['this_run']:9.4g}  {exp:<16} {band}")
     return 0
+
+
+def _build_coupled(sc, fmu_dir: Path) -> None:
+    """Build the shipped urethra and inflow FMUs a scenario names, fresh like the bladder."""
+    from fmu_build import build_fmu
+
+    from .coupling_config import INFLOW_MODELS, URETHRA_MODELS
+
+    names = [(sc.urethra or {}).get("model"), (sc.inflow or {}).get("fmu")]
+    for name in names:
+        slave = (URETHRA_MODELS | INFLOW_MODELS).get(name)
+        if slave is not None:
+            build_fmu(fmu_dir, slave[0])
 
 
 def _calibrate_gr(args) -> int:
@@ -248,9 +291,19 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="cmmg", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("build", help="build CMMGBladder.fmu into a directory")
+    p = sub.add_parser("build", help="build the FMUs (bladder, urethras, inflow) into a directory")
     p.add_argument("--out", default="out", help="output directory (default: out)")
+    p.add_argument(
+        "--model",
+        default="all",
+        help="all (default) or one of bladder, linear_urethra, purr_urethra, "
+        "griffiths_urethra, diurnal_inflow",
+    )
     p.set_defaults(func=_build)
+
+    p = sub.add_parser("outlets", help="one sham void through each urethra FMU; P-Q figure")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(func=_outlets)
 
     p = sub.add_parser("sham", help="build the FMU and run sham cycles through fmpy")
     p.add_argument("--out", default="out", help="output directory (default: out)")

@@ -91,9 +91,7 @@ def _table(data, name: str, keys: dict, source: str) -> dict:
         raise CouplingError(f"{source}: [{name}] must be a table")
     for key in data:
         if key not in keys:
-            raise CouplingError(
-                f"{source}: unknown key '{name}.{key}'; allowed: {', '.join(keys)}"
-            )
+            raise CouplingError(f"{source}: unknown key '{name}.{key}'; allowed: {', '.join(keys)}")
     out = {}
     for key, (check, allowed, default) in keys.items():
         if key not in data:

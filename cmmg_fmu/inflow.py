@@ -46,8 +46,7 @@ def _unit(header: str, name: str, units: dict[str, float], path: str) -> float:
     unit = unit.rstrip("]").strip()
     if label.strip() != name or unit not in units:
         raise InflowError(
-            f"{path}: column {text!r}: expected '{name} [unit]' with unit one of "
-            f"{', '.join(units)}"
+            f"{path}: column {text!r}: expected '{name} [unit]' with unit one of {', '.join(units)}"
         )
     return units[unit]
 
@@ -112,6 +111,8 @@ def _interval_means(times, flows, step):
         w = (t - times[i]) / (times[i + 1] - times[i])
         return flows[i] + w * (flows[i + 1] - flows[i])
 
-    grid = sorted(set(times) | {times[0] + k * step for k in range(int((times[-1] - times[0]) / step))})
+    grid = sorted(
+        set(times) | {times[0] + k * step for k in range(int((times[-1] - times[0]) / step))}
+    )
     means = [0.5 * (linear(a) + linear(b)) for a, b in zip(grid, grid[1:], strict=False)]
     return grid, means + [flows[-1]]

@@ -1,6 +1,13 @@
 """Build script of ``LinearUrethra.fmu`` (``python -m fmu_build --slave linear_urethra``)."""
 
 from cmmg_fmu.fmu.urethra_slaves import LINEAR_VARIABLES as VARIABLES
-from cmmg_fmu.fmu.urethra_slaves import LinearUrethra
+from cmmg_fmu.fmu.urethra_slaves import LinearUrethraModel
 
 __all__ = ["VARIABLES", "LinearUrethra"]
+
+
+class LinearUrethra(LinearUrethraModel):
+    """The FMU's slave class (see cmmg_fmu/fmu/urethra_slaves.py)."""
+
+    def __init__(self, **kwargs):  # needed, see the docstring of urethra_slaves
+        super().__init__(**kwargs)

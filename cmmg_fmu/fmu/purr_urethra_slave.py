@@ -1,6 +1,13 @@
 """Build script of ``PURRUrethra.fmu`` (``python -m fmu_build --slave purr_urethra``)."""
 
 from cmmg_fmu.fmu.urethra_slaves import PURR_VARIABLES as VARIABLES
-from cmmg_fmu.fmu.urethra_slaves import PURRUrethra
+from cmmg_fmu.fmu.urethra_slaves import PURRUrethraModel
 
 __all__ = ["VARIABLES", "PURRUrethra"]
+
+
+class PURRUrethra(PURRUrethraModel):
+    """The FMU's slave class (see cmmg_fmu/fmu/urethra_slaves.py)."""
+
+    def __init__(self, **kwargs):  # needed, see the docstring of urethra_slaves
+        super().__init__(**kwargs)

@@ -4,7 +4,9 @@ Three urethra FMUs, input ``P`` [Pa] and output ``Q`` [m3/s] (direct feedthrough
 evaluated from the current P and parameters whenever it is read, so getReal after setReal(P)
 is consistent), and one inflow FMU with output ``Q_in`` [m3/s]. Each FMU has its own build
 script (``<name>_slave.py`` beside this module, which fmu_build stages under a unique module
-name) that imports one class and its interface table from here.
+name) that defines the FMU's class as a subclass of one model class here, with its own
+``__init__``: without one, pythonfmu 0.7 cannot instantiate the FMU a second time in one
+process ("module has no attribute", found while testing; tests/test_outlet.py covers it).
 
 Default parameters of the urethras make the sham bladder void like the paper's linear urethra
 (Eq. 13, sham P_c and alpha): each relation passes the sham void's peak flow Q_REF at the same
@@ -212,7 +214,7 @@ class AlgebraicSlave(Fmi2Slave):
             return {"invalid": str(err)}
 
 
-class LinearUrethra(AlgebraicSlave):
+class LinearUrethraModel(AlgebraicSlave):
     """The paper's linear urethra (Eq. 13): Q = (P - P_c) / alpha above P_c."""
 
     VARIABLES = LINEAR_VARIABLES
@@ -223,7 +225,7 @@ class LinearUrethra(AlgebraicSlave):
         return {"Q": linear_urethra_flow(v["P"], v["P_c"], v["alpha"])}
 
 
-class PURRUrethra(AlgebraicSlave):
+class PURRUrethraModel(AlgebraicSlave):
     """Schaefer's passive urethral resistance relation, p = p_muo + Q^2 / C."""
 
     VARIABLES = PURR_VARIABLES
@@ -234,7 +236,7 @@ class PURRUrethra(AlgebraicSlave):
         return {"Q": purr_flow(v["P"], v["p_muo"], v["C"])}
 
 
-class GriffithsUrethra(AlgebraicSlave):
+class GriffithsUrethraModel(AlgebraicSlave):
     """Collapsible-tube flow-controlling zone at the wave-speed limit (Griffiths 1971)."""
 
     VARIABLES = GRIFFITHS_VARIABLES
@@ -245,7 +247,7 @@ class GriffithsUrethra(AlgebraicSlave):
         return {"Q": griffiths_flow(v["P"], v["p_open"], v["c_A"], v["rho"])}
 
 
-class DiurnalInflow(AlgebraicSlave):
+class DiurnalInflowModel(AlgebraicSlave):
     """An illustrative diurnal urine production, to drive the bladder's Q_in."""
 
     VARIABLES = DIURNAL_VARIABLES
