@@ -119,6 +119,9 @@ class CoupledHost:
         self.P_open = math.nan
         self.Q_in = math.nan
         self._ivr = [self.bladder.vr["phase"], self.bladder.vr["cycle_count"]]
+        # Values set since the last step: the bladder applies them at its next doStep, which may
+        # start an episode, so its phase and t_next_event are only known after a short step.
+        self._pending = False
 
     @property
     def t(self) -> float:
@@ -181,6 +184,7 @@ class CoupledHost:
             self._set_outlet(values.pop("P_c", None), values.pop("alpha", None))
         if values:
             self.bladder.set(values)
+            self._pending = True
 
     def _set_outlet(self, P_c, alpha) -> None:
         u, obstruction = self.sc.urethra, self.sc.obstruction
@@ -207,6 +211,7 @@ class CoupledHost:
     def _update_opening(self) -> None:
         self.P_open = self._opening_pressure()
         self.bladder.set({"P_c": self.P_open})
+        self._pending = True
 
     def get(self, names):
         return self.bladder.get(names)
@@ -243,6 +248,7 @@ class CoupledHost:
         if q != self.Q_in:
             self.Q_in = q
             self.bladder.set({"Q_in": q})
+            self._pending = True
             if self.urethra is not None:
                 self._update_opening()
         return self.inflow.next_change(t)
@@ -250,6 +256,8 @@ class CoupledHost:
     def _coupled_step(self, phase: int, t_stop: float) -> None:
         out = self.bladder.get(["P", "t_next_event"])
         P, t = out["P"], self.bladder.t
+        t_next = t + self.h if self._pending else out["t_next_event"]
+        self._pending = False
         if phase in EPISODE:
             self._gauss_seidel(P, min(self.h, t_stop - t))
         elif P >= self.P_open * (1.0 - LEAK_RTOL):
@@ -258,10 +266,10 @@ class CoupledHost:
                 self._gauss_seidel(P, min(self.h, t_stop - t))
             else:
                 self.bladder.set({"Q_out": self.Q_in})
-                self._step_both(min(t_stop, out["t_next_event"]) - t)
+                self._step_both(min(t_stop, t_next) - t)
         else:
             self.bladder.set({"Q_out": 0.0})
-            self._step_both(min(t_stop, out["t_next_event"]) - t)
+            self._step_both(min(t_stop, t_next) - t)
 
     def _gauss_seidel(self, P: float, dt: float) -> None:
         """One explicit coupling step: P -> urethra -> Q -> bladder's Q_out, then step both."""
