@@ -26,6 +26,15 @@ def bladder_fmu(tmp_path_factory) -> Path:
     return build_fmu(tmp_path_factory.mktemp("fmu"))
 
 
+@pytest.fixture(scope="session")
+def outlet_fmus(bladder_fmu) -> Path:
+    """Directory holding CMMGBladder.fmu and, built beside it, the urethra and inflow FMUs
+    (where the coupled host looks for them)."""
+    for slave in ("linear_urethra", "purr_urethra", "griffiths_urethra", "diurnal_inflow"):
+        build_fmu(bladder_fmu.parent, slave)
+    return bladder_fmu.parent
+
+
 class Driver:
     """An instantiated FMU2Slave with name-based access, as a host would drive it."""
 

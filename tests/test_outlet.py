@@ -1,0 +1,203 @@
+"""The bladder FMU with an external outlet: urethra FMUs, coupling in the master, inflow."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from cmmg_fmu import master
+from cmmg_fmu.fmu.urethra_slaves import Q_REF
+from cmmg_fmu.outlet import CoupledHost
+from cmmg_fmu.outlet_compare import OBSTRUCTED, one_void
+from cmmg_fmu.parameters import get
+from cmmg_fmu.physics.outlets import griffiths_flow, purr_flow
+from cmmg_fmu.physics.urethra import linear_urethra_flow
+from cmmg_fmu.scenario import ScenarioError, from_dict, load
+
+ROOT = Path(__file__).resolve().parents[1]
+ML = 1e-6
+DAY = 86400.0
+GROWTH = {"alpha_c": 3.6, "alpha_m": 40.0, "beta_m": 5.0, "time_unit_days": 33.41}
+METRICS = ("void_volume_ml", "void_duration_s", "P_max_Pa", "Q_max_ml_s")
+
+
+def sham_scenario(days: float, **tables) -> dict:
+    return {
+        "name": "coupled_sham",
+        "protocol": {"sham_days": 0.0, "days": days},
+        "growth": GROWTH,
+        "output": {"trace_days": [], "figures": False},
+        **tables,
+    }
+
+
+def last_void(outlet_fmus: Path, **tables) -> dict:
+    sc = from_dict(sham_scenario(3.0, **tables), str(outlet_fmus / "s.toml"))
+    voids = [
+        r for r in master.run(sc, outlet_fmus / "CMMGBladder.fmu").rows if r["phase"] == "void"
+    ]
+    assert len(voids) == 3  # one a day, G&R on and homeostatic
+    return voids[-1]
+
+
+def test_linear_urethra_fmu_gives_the_internal_urethras_void(outlet_fmus):
+    internal = last_void(outlet_fmus)
+    coupled = last_void(outlet_fmus, urethra={"model": "linear", "coupling_step": 0.01})
+    for key in METRICS:  # issue 5: within 1 % at a 10 ms coupling step
+        assert coupled[key] == pytest.approx(internal[key], rel=0.01), key
+    # the sham void of the internal urethra is the reference flow of the urethra defaults
+    assert internal["Q_max_ml_s"] * ML == pytest.approx(Q_REF, rel=1e-3)
+
+
+RELATIONS = {
+    "linear": lambda P, p: linear_urethra_flow(P, p["P_c"], p["alpha"]),
+    "purr": lambda P, p: purr_flow(P, p["p_muo"], p["C"]),
+    "griffiths": lambda P, p: griffiths_flow(P, p["p_open"], p["c_A"], 1000.0),
+}
+
+
+@pytest.fixture(scope="module")
+def sham_linear(outlet_fmus) -> dict:
+    return one_void(outlet_fmus, "linear", {})
+
+
+@pytest.mark.parametrize("model", ["purr", "griffiths"])
+def test_obstructed_urethra_gives_higher_pressure_and_lower_flow(outlet_fmus, sham_linear, model):
+    from cmmg_fmu.outlet import obstruction_parameters
+
+    params = obstruction_parameters(model, **OBSTRUCTED)
+    unobstructed = one_void(outlet_fmus, model, {})["metrics"]
+    obstructed = one_void(outlet_fmus, model, params)
+    ref, m = sham_linear["metrics"], obstructed["metrics"]
+    # the defaults pass the sham peak flow where Eq. 13 does: a similar sham void
+    assert unobstructed["Q_max"] == pytest.approx(ref["Q_max"], rel=0.01)
+    assert unobstructed["volume"] == pytest.approx(ref["volume"], rel=0.02)
+    # the obstruction signature: higher pressure, lower flow, more residual
+    assert m["P_max"] > ref["P_max"] + 10.0  # 10 ms sampling moves P_max by < 1 Pa
+    assert m["Q_max"] < 0.6 * ref["Q_max"]
+    assert m["residual"] > 3.0 * ref["residual"]
+    # every coupling step passed the flow of the urethra's relation at the bladder's P
+    relation = RELATIONS[model]
+    for _, P, Q in obstructed["trace"]:
+        assert Q == pytest.approx(relation(P, params), rel=1e-9, abs=1e-18)
+
+
+def test_boo_purr_runs_through_the_gr_master(outlet_fmus):
+    data = tomllib.loads((ROOT / "scenarios" / "boo_purr.toml").read_text())
+    data["protocol"] = {"sham_days": 2.0, "days": 7.0}  # the shipped file runs 4 weeks
+    data["output"]["trace_days"] = []
+    sc = from_dict(data, str(ROOT / "scenarios" / "boo_purr.toml"))
+    rows = master.run(sc, outlet_fmus / "CMMGBladder.fmu").rows
+    after = [r for r in rows if r["phase"] == "void" and r["tau_days"] > 0.0]
+    assert after, "voiding never returned"
+    leaky = [
+        r["P_max_Pa"]
+        for r in rows
+        if r["phase"] == "leaky" and r["tau_days"] < after[0]["tau_days"]
+    ]
+    # the quasi-steady leak sits at the PURR's opening pressure p_muo + Q_in^2 / C (Eq. 14's
+    # idea): p_muo = P_c^BOO, C = Q_REF / alpha_BOO
+    Q_in = get("sham").value("Q_in")
+    p_open = 8487.0 + Q_in**2 * 8.904e9 / Q_REF
+    # the leak holds the pressure there, hour after hour (between the contractions that G&R
+    # re-arms and that fail)
+    assert sum(p == pytest.approx(p_open, rel=1e-9) for p in leaky) >= 12
+    assert min(leaky) < p_open < max(leaky)
+    # growth restores voiding, against at least the PURR's opening pressure
+    assert all(r["P_max_Pa"] > 8487.0 for r in after)
+    assert after[0]["tau_days"] < 7.0
+
+
+def test_csv_inflow_fills_the_bladder_with_the_series_volume(outlet_fmus):
+    sc = load(ROOT / "scenarios" / "sham_csv_inflow.toml")
+    host = CoupledHost(outlet_fmus / "CMMGBladder.fmu", sc)
+    try:
+        host.start(get("sham").values())
+        while host.t < 1.5 * DAY:
+            host.step(min(host.get(["t_next_event"])["t_next_event"], 1.5 * DAY) - host.t)
+        out = host.get(["V_inflow", "V_outflow", "V"])
+    finally:
+        host.close()
+    # previous-value series in ml/day per hour: the exact inflow integral to 36 h
+    lines = (ROOT / "scenarios" / "data" / "inflow_example.csv").read_text().splitlines()[2:]
+    flows = [float(line.split(",")[1]) * ML / DAY for line in lines]
+    assert out["V_inflow"] == pytest.approx(sum(flows[:36]) * 3600.0, rel=1e-9)
+    # mass balance of the coupled bladder (one void on the way)
+    assert out["V"] == pytest.approx(
+        get("sham").value("V_start") + out["V_inflow"] - out["V_outflow"], rel=1e-9
+    )
+    assert out["V_outflow"] > 0.8 * ML
+
+
+def test_diurnal_inflow_fmu_averages_to_its_mean(outlet_fmus):
+    sc = load(ROOT / "scenarios" / "sham_diurnal.toml")
+    host = CoupledHost(outlet_fmus / "CMMGBladder.fmu", sc)
+    try:
+        host.start(get("sham").values())
+        host.step(2.0 * DAY)  # no urethra FMU: the bladder handles its own events
+        V_in = host.get(["V_inflow"])["V_inflow"]
+        count = host.get_int("cycle_count")
+    finally:
+        host.close()
+    # cos sampled at 144 equidistant points per period sums to zero
+    assert V_in == pytest.approx(2.0 * 0.84 * ML, rel=1e-9)
+    assert count >= 1
+
+
+BAD = [
+    ({"model": "prostate"}, "urethra.model = 'prostate' is not allowed"),
+    ({"model": "missing.fmu"}, "urethra.model = "),
+    ({"model": "linear", "coupling_step": -1.0}, "urethra.coupling_step = -1.0"),
+    ({"model": "linear", "parameters": {"beta": 1.0}}, "urethra.parameters.beta = 'beta'"),
+    ({"model": "linear", "colour": "red"}, "unknown key 'urethra.colour'"),
+]
+
+
+@pytest.mark.parametrize(("table", "message"), BAD)
+def test_bad_urethra_table_is_refused_with_file_and_key(tmp_path, table, message):
+    with pytest.raises(ScenarioError) as err:
+        from_dict(sham_scenario(1.0, urethra=table), str(tmp_path / "bad.toml"))
+    assert message in str(err.value)
+    assert "bad.toml" in str(err.value)
+
+
+def test_missing_fmu_and_fmu_without_the_variables_are_refused(tmp_path, bladder_fmu):
+    source = str(tmp_path / "bad.toml")
+    with pytest.raises(ScenarioError, match="no such FMU file"):
+        from_dict(sham_scenario(1.0, urethra={"model": "nowhere.fmu"}), source)
+    # the bladder FMU is no urethra: its P is an output and it has no flow output "flow"
+    as_urethra = {"model": str(bladder_fmu), "flow_variable": "flow"}
+    with pytest.raises(ScenarioError, match="urethra.pressure_variable = 'P'.*is a output"):
+        from_dict(sham_scenario(1.0, urethra=as_urethra), source)
+    as_urethra = {"model": str(bladder_fmu), "pressure_variable": "Q_in", "flow_variable": "flw"}
+    with pytest.raises(ScenarioError, match="urethra.flow_variable = 'flw'.*has no Real variable"):
+        from_dict(sham_scenario(1.0, urethra=as_urethra), source)
+    with pytest.raises(ScenarioError, match="urethra.obstruction is missing"):
+        data = sham_scenario(1.0, urethra={"model": str(bladder_fmu), "pressure_variable": "Q_in"})
+        from_dict(data | {"obstruction": {"P_c": 8487.0, "alpha": 8.9e9}}, source)
+    with pytest.raises(ScenarioError, match="exactly one of 'csv' or 'fmu'"):
+        from_dict(sham_scenario(1.0, inflow={}), source)
+    bad_csv = tmp_path / "q.csv"
+    bad_csv.write_text("time,flow\n0,1e-11\n0,2e-11\n")
+    with pytest.raises(ScenarioError, match="inflow.csv = 'q.csv'.*row 3: time '0' does not"):
+        from_dict(sham_scenario(1.0, inflow={"csv": "q.csv"}), source)
+
+
+def test_urethra_fmu_refuses_bad_pressure_with_fmi2error(outlet_fmus):
+    from fmpy.fmi1 import FMICallException
+
+    from cmmg_fmu.host import FMUHost
+
+    host = FMUHost(outlet_fmus / "PURRUrethra.fmu")
+    try:
+        host.start({})
+        host.set({"P": 5000.0})
+        q = host.get(["Q"])["Q"]
+        with pytest.raises(FMICallException):
+            host.set({"P": math.nan})
+        assert host.get(["Q"])["Q"] == q  # the previous valid value is kept
+    finally:
+        host.close()
