@@ -1,4 +1,4 @@
-"""Write the FMU's interface table (docs/interface.md) from the interface and the sham set.
+"""Write the FMUs' interface tables (docs/interface.md) from the interfaces and the sham set.
 
 python -m cmmg_fmu.interface_doc > docs/interface.md
 """
@@ -39,11 +39,42 @@ def interface_table() -> str:
             f"| `{v.name}` | {v.causality} | {v.variability} | {unit} | {v.description} "
             f"| {default} | {source} |"
         )
+    lines += _coupling_tables()
     lines += ["", "## Display units", "", "| unit | display units (factor) |", "| --- | --- |"]
     for name, (_, displays) in UNITS.items():
         shown = ", ".join(f"{d} ({f:.6g})" for d, f in displays.items()) or "-"
         lines.append(f"| {name} | {shown} |")
     return "\n".join(lines) + "\n"
+
+
+def _coupling_tables() -> list[str]:
+    """The urethra and inflow FMUs' interfaces (cmmg_fmu/fmu/urethra_slaves.py)."""
+    from .fmu import urethra_slaves as u
+
+    lines = []
+    for fmu, table in (
+        ("LinearUrethra.fmu", u.LINEAR_VARIABLES),
+        ("PURRUrethra.fmu", u.PURR_VARIABLES),
+        ("GriffithsUrethra.fmu", u.GRIFFITHS_VARIABLES),
+        ("DiurnalInflow.fmu", u.DIURNAL_VARIABLES),
+    ):
+        lines += [
+            "",
+            f"## {fmu}",
+            "",
+            "| name | causality | variability | unit (display) | meaning | default | source |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for v in table:
+            unit = v.unit if v.display_unit is None else f"{v.unit} ({v.display_unit})"
+            start = v.extra.get("start")
+            default = "" if start is None or v.causality == "input" else _fmt(start)
+            source = v.extra.get("source", "computed")
+            lines.append(
+                f"| `{v.name}` | {v.causality} | {v.variability} | {unit} | {v.description} "
+                f"| {default} | {source} |"
+            )
+    return lines
 
 
 if __name__ == "__main__":
