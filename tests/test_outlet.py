@@ -201,3 +201,16 @@ def test_urethra_fmu_refuses_bad_pressure_with_fmi2error(outlet_fmus):
         assert host.get(["Q"])["Q"] == q  # the previous valid value is kept
     finally:
         host.close()
+
+
+def test_bladder_refuses_external_stimulus_and_negative_outflow(driver):
+    from fmpy.fmi1 import FMICallException
+
+    with pytest.raises(FMICallException):
+        driver.start(external_outlet=True, external_stimulus=True)
+    assert any("external_stimulus" in m for _, m in driver.messages)
+    driver.slave.reset()
+    driver.start(external_outlet=True)
+    with pytest.raises(FMICallException):
+        driver.set(Q_out=-1e-9)
+    assert any("Q_out = -1e-09 is below its minimum" in m for _, m in driver.messages)
