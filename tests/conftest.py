@@ -35,6 +35,9 @@ def outlet_fmus(bladder_fmu) -> Path:
     return bladder_fmu.parent
 
 
+_CALLBACKS_ALIVE: list = []
+
+
 class Driver:
     """An instantiated FMU2Slave with name-based access, as a host would drive it."""
 
@@ -63,7 +66,9 @@ class Driver:
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(callbacks))
-        self._keep = callbacks  # the FMU holds a pointer to it
+        # The FMU holds a pointer to it, and fmpy's logger proxy keeps the last logger in a C
+        # global that later instances log through: freeing it crashes the next FMU that logs.
+        _CALLBACKS_ALIVE.append(callbacks)
         return callbacks
 
     def start(self, **values) -> Driver:
