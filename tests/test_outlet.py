@@ -214,3 +214,15 @@ def test_bladder_refuses_external_stimulus_and_negative_outflow(driver):
     with pytest.raises(FMICallException):
         driver.set(Q_out=-1e-9)
     assert any("Q_out = -1e-09 is below its minimum" in m for _, m in driver.messages)
+
+
+def test_coupled_run_resumes_identically_from_its_checkpoint(outlet_fmus, tmp_path):
+    data = tomllib.loads((ROOT / "scenarios" / "boo_purr.toml").read_text())
+    data["protocol"] = {"sham_days": 2.0, "days": 3.0}
+    data["output"]["trace_days"] = []
+    sc = from_dict(data, str(ROOT / "scenarios" / "boo_purr.toml"))
+    fmu, checkpoint = outlet_fmus / "CMMGBladder.fmu", tmp_path / "checkpoint.json"
+    whole = master.run(sc, fmu, checkpoint=checkpoint)
+    # the last checkpoint (urethra FMU state and coupling state included) is after day 4
+    resumed = master.run(sc, fmu, checkpoint=checkpoint, resume=True)
+    assert resumed.rows == whole.rows
