@@ -226,3 +226,20 @@ def test_coupled_run_resumes_identically_from_its_checkpoint(outlet_fmus, tmp_pa
     # the last checkpoint (urethra FMU state and coupling state included) is after day 4
     resumed = master.run(sc, fmu, checkpoint=checkpoint, resume=True)
     assert resumed.rows == whole.rows
+
+
+def test_each_fmu_has_its_own_identifier_guid_and_slave_module(outlet_fmus):
+    import zipfile
+
+    from fmpy import read_model_description
+
+    fmus = sorted(outlet_fmus.glob("*.fmu"))
+    assert len(fmus) == 5
+    mds = [read_model_description(str(f)) for f in fmus]
+    modules = [zipfile.ZipFile(f).read("resources/slavemodule.txt") for f in fmus]
+    for values in ([m.guid for m in mds], [m.coSimulation.modelIdentifier for m in mds], modules):
+        assert len(set(values)) == 5
+    # the urethras declare Q's direct feedthrough from P
+    purr = read_model_description(str(outlet_fmus / "PURRUrethra.fmu"))
+    (output,) = purr.outputs
+    assert output.variable.name == "Q" and [v.name for v in output.dependencies] == ["P"]
