@@ -243,3 +243,21 @@ def test_each_fmu_has_its_own_identifier_guid_and_slave_module(outlet_fmus):
     purr = read_model_description(str(outlet_fmus / "PURRUrethra.fmu"))
     (output,) = purr.outputs
     assert output.variable.name == "Q" and [v.name for v in output.dependencies] == ["P"]
+
+
+def test_external_outlet_cycle_empties_and_then_passes_only_the_inflow():
+    from cmmg_fmu.parameters import bladder_from_values, inputs_from_values, settings_from_values
+    from cmmg_fmu.physics.external_outlet import ExternalOutlet, OutletInputs
+
+    v = get("sham").values()
+    q_in, V0 = v["Q_in"], 1e-9
+    inputs = OutletInputs(**vars(inputs_from_values(v)), Q_out=1e-9)  # >> Q_in: it drains
+    cycle = ExternalOutlet(bladder_from_values(v), inputs, settings_from_values(v), V_start=V0)
+    t_empty = V0 / (1e-9 - q_in)
+    assert cycle.next_event_time() == pytest.approx(t_empty, rel=1e-12)
+    cycle.advance(100.0)
+    V, V_out, V_in = cycle.volumes()
+    assert V == 0.0
+    assert cycle.outputs()["Q"] == q_in  # an empty bladder passes at most the inflow
+    assert V_in == pytest.approx(q_in * 100.0, rel=1e-12)
+    assert V_out == pytest.approx(V0 + V_in, rel=1e-12)  # mass balance
