@@ -26,6 +26,18 @@ def bladder_fmu(tmp_path_factory) -> Path:
     return build_fmu(tmp_path_factory.mktemp("fmu"))
 
 
+@pytest.fixture(scope="session")
+def outlet_fmus(bladder_fmu) -> Path:
+    """Directory holding CMMGBladder.fmu and, built beside it, the urethra and inflow FMUs
+    (where the coupled host looks for them)."""
+    for slave in ("linear_urethra", "purr_urethra", "griffiths_urethra", "diurnal_inflow"):
+        build_fmu(bladder_fmu.parent, slave)
+    return bladder_fmu.parent
+
+
+_CALLBACKS_ALIVE: list = []
+
+
 class Driver:
     """An instantiated FMU2Slave with name-based access, as a host would drive it."""
 
@@ -54,7 +66,9 @@ class Driver:
         callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         addLoggerProxy(byref(callbacks))
-        self._keep = callbacks  # the FMU holds a pointer to it
+        # The FMU holds a pointer to it, and fmpy's logger proxy keeps the last logger in a C
+        # global that later instances log through: freeing it crashes the next FMU that logs.
+        _CALLBACKS_ALIVE.append(callbacks)
         return callbacks
 
     def start(self, **values) -> Driver:
