@@ -18,7 +18,7 @@ drives one FMU. Inside ``step``:
 
 Obstruction changes from the scenario (the master's ``set({"P_c", "alpha"})``) become urethra
 parameters: ``[urethra].obstruction`` if given, else the mapping of ``obstruction_parameters``
-(documented in docs/model.md, decision 23).
+(documented in docs/model.md, decision 25).
 """
 
 from __future__ import annotations

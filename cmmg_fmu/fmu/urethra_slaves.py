@@ -10,7 +10,7 @@ process ("module has no attribute", found while testing; tests/test_outlet.py co
 
 Default parameters of the urethras make the sham bladder void like the paper's linear urethra
 (Eq. 13, sham P_c and alpha): each relation passes the sham void's peak flow Q_REF at the same
-pressure as Eq. 13, P_c + alpha_sham Q_REF, and opens at P_c (docs/model.md, decision 22).
+pressure as Eq. 13, P_c + alpha_sham Q_REF, and opens at P_c (docs/model.md, decision 24).
 """
 
 from __future__ import annotations
