@@ -37,6 +37,12 @@ class FMUHost:
         self.slave.exitInitializationMode()
         self.t = start_time
 
+    def reset(self) -> None:
+        """Return the instance to its state after instantiation (fmi2Reset), also from the
+        error state, so that it can be started again."""
+        self.slave.reset()
+        self.t = 0.0
+
     def set(self, values: dict[str, float | bool]) -> None:
         """Set variables by name (Real and Boolean)."""
         reals = {k: v for k, v in values.items() if self.type[k] == "Real"}

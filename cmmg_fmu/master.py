@@ -77,19 +77,26 @@ def growth_law(scenario: Scenario, values: dict) -> GrowthLaw:
 
 def run(
     scenario: Scenario,
-    fmu_path: str | Path,
+    fmu: str | Path | FMUHost,
     progress: Callable[[float], None] | None = None,
     checkpoint: str | Path | None = None,
     resume: bool = False,
 ) -> RunResult:
     """Run a scenario through the FMU; ``progress(days_done)`` is called as time advances.
 
+    ``fmu`` is the FMU's path (the run instantiates it and frees it at the end) or an instance
+    that the caller owns, which is reset (fmi2Reset) and reused: a sweep runs many samples on
+    one instance per worker.
+
     With ``checkpoint`` the run saves its whole state (FMU state included) to that JSON file
     every ``CHECKPOINT_DAYS`` simulated days; with ``resume`` it continues from it, and the
     result is identical to an uninterrupted run.
     """
     values = get_parameter_set(scenario.parameters).values() | scenario.overrides
-    host = FMUHost(fmu_path, instance_name=scenario.name)
+    owned = not isinstance(fmu, FMUHost)
+    host = FMUHost(fmu, instance_name=scenario.name) if owned else fmu
+    if not owned:
+        host.reset()
     try:
         r = _Run(scenario, values, host, progress)
         r.checkpoint = Path(checkpoint) if checkpoint else None
@@ -99,7 +106,8 @@ def run(
             host.start(values)
         return r.go()
     finally:
-        host.close()
+        if owned:
+            host.close()
 
 
 #: The master's own state that a checkpoint holds (besides the FMU's, the rows and traces).
