@@ -23,6 +23,8 @@ import time
 from importlib import metadata
 from pathlib import Path
 
+from distributed import WorkerPlugin
+
 from .report import versions
 from .sweep import Sweep, metrics, problem, sample_matrix, sample_scenario
 
@@ -264,13 +266,7 @@ def _run_limited(sc, host, timeout: float | None, t0: float):
     return master.run(sc, host, progress=check)
 
 
-try:  # the plugin base class; cmmg-fmu imports without Dask for everything but sweeps
-    from distributed import WorkerPlugin as _WorkerPlugin
-except ImportError:  # pragma: no cover - dask is a core dependency
-    _WorkerPlugin = object
-
-
-class FMUPlugin(_WorkerPlugin):
+class FMUPlugin(WorkerPlugin):
     """Carries the FMU's bytes to each worker (also to workers that join later) and keeps one
     FMU instance per worker thread."""
 
