@@ -247,6 +247,9 @@ def _compare(args) -> int:
 def _sweep(args) -> int:
     from . import sweep, sweep_run
 
+    if args.workers < 1:
+        print(f"cmmg sweep: --workers {args.workers}: need at least 1", file=sys.stderr)
+        return 2
     try:
         sw = sweep.load(args.sweep)
         rows = sweep_run.run_sweep(
@@ -260,6 +263,13 @@ def _sweep(args) -> int:
         )
     except (sweep.SweepError, sweep_run.SweepDirError) as err:
         print(f"cmmg sweep: {err}", file=sys.stderr)
+        return 2
+    except OSError as err:  # distributed's Client: no scheduler at that address
+        print(
+            f"cmmg sweep: cannot use the Dask scheduler {args.scheduler}: {err}; once it is "
+            f"up, continue with --resume",
+            file=sys.stderr,
+        )
         return 2
     except KeyboardInterrupt:
         print(

@@ -101,6 +101,10 @@ def analysis_spec(sweep: Sweep) -> dict:
     }
 
 
+#: What must match for --resume (not the paths, which depend on where the command runs).
+COMPARED = ("sweep", "base_with_overrides", "analysis", "samples")
+
+
 def _prepare(sweep: Sweep, matrix: list[dict], out: Path, resume: bool, force: bool) -> set[int]:
     """Create, replace or reopen ``out``; the ids of the samples already done (ok)."""
     definition = _definition(sweep, matrix)
@@ -108,7 +112,9 @@ def _prepare(sweep: Sweep, matrix: list[dict], out: Path, resume: bool, force: b
         if not (out / DEFINITION).exists():
             raise SweepDirError(f"nothing to resume: no {out / DEFINITION}")
         old = json.loads((out / DEFINITION).read_text())
-        if {k: old.get(k) for k in definition} != json.loads(json.dumps(definition)):
+        if {k: old.get(k) for k in COMPARED} != json.loads(
+            json.dumps({k: definition[k] for k in COMPARED})
+        ):
             raise SweepDirError(
                 f"{out} holds another sweep (its {DEFINITION} differs); not resumed"
             )
@@ -221,9 +227,9 @@ def _row_of(future, i: int, matrix: list[dict]) -> dict:
     return _error_row(i, matrix[i], f"the task failed on the cluster: {future.exception()!r}")
 
 
-def _error_row(i: int, sample: dict, message: str, seconds: float = math.nan) -> dict:
+def _error_row(i: int, sample: dict, message: str) -> dict:
     return {
-        "sample": i, **sample, "run_seconds": seconds, "worker": "",
+        "sample": i, **sample, "run_seconds": math.nan, "worker": "",
         "error": message, "status": "error",
     }  # fmt: skip
 
