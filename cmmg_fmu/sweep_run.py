@@ -18,8 +18,11 @@ import json
 import math
 import os
 import shutil
+import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from importlib import metadata
 from pathlib import Path
 
@@ -189,35 +192,48 @@ def _execute(
     scheduler: str | None,
     progress: bool,
 ) -> None:
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, as_completed
     from tqdm import tqdm
 
     data = fmu.read_bytes()
     digest = hashlib.sha256(data).hexdigest()[:16]
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
-        )
+    with ExitStack() as stack:
+        if scheduler is None:
+            scheduler = stack.enter_context(local_cluster(n_workers))
+        client = stack.enter_context(Client(scheduler))
+        client.register_plugin(FMUPlugin(data, digest))
+        futures = {
+            client.submit(run_sample, sweep, i, matrix[i], digest, pure=False): i for i in pending
+        }
+        with table.open("a", newline="") as f, tqdm(
+            total=len(matrix), initial=len(matrix) - len(pending), unit="sample",
+            desc=sweep.name, disable=not progress,
+        ) as bar:  # fmt: skip
+            writer = csv.DictWriter(f, fieldnames=columns(sweep))
+            for future in as_completed(futures):
+                writer.writerow(_row_of(future, futures[future], matrix))
+                f.flush()
+                bar.update(1)
+
+
+@contextmanager
+def local_cluster(n_workers: int) -> Iterator:
+    """A LocalCluster of ``n_workers`` processes with one thread each, whose workers import
+    this cmmg_fmu. They are spawned with the client's sys.path, and an FMU instantiated in
+    this process has put its resources directory, with a partial copy of cmmg_fmu (the model
+    only), at its front; the package's own root goes first while the cluster lives (a worker
+    restarted after a crash is spawned again)."""
+    from distributed import LocalCluster
+
+    saved = list(sys.path)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     try:
-        with Client(scheduler or cluster) as client:
-            client.register_plugin(FMUPlugin(data, digest))
-            futures = {
-                client.submit(run_sample, sweep, i, matrix[i], digest, pure=False): i
-                for i in pending
-            }
-            with table.open("a", newline="") as f, tqdm(
-                total=len(matrix), initial=len(matrix) - len(pending), unit="sample",
-                desc=sweep.name, disable=not progress,
-            ) as bar:  # fmt: skip
-                writer = csv.DictWriter(f, fieldnames=columns(sweep))
-                for future in as_completed(futures):
-                    writer.writerow(_row_of(future, futures[future], matrix))
-                    f.flush()
-                    bar.update(1)
+        with LocalCluster(
+            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+        ) as cluster:
+            yield cluster
     finally:
-        if cluster is not None:
-            cluster.close()
+        sys.path[:] = saved
 
 
 def _row_of(future, i: int, matrix: list[dict]) -> dict:

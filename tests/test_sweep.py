@@ -10,12 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from distributed import LocalCluster
 from SALib.sample import sobol as saltelli
 
 from cmmg_fmu import cli, master, scenario, sensitivity, sweep
 from cmmg_fmu.report import void_at
-from cmmg_fmu.sweep_run import SweepDirError, read_table, run_sweep
+from cmmg_fmu.sweep_run import SweepDirError, local_cluster, read_table, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 COARSE = ROOT / "scenarios" / "sweeps" / "coarse_sobol.toml"
@@ -122,9 +121,7 @@ def test_existing_directory_is_refused(sobol_dir, bladder_fmu, capsys):
 @pytest.fixture(scope="module")
 def cluster():
     """An existing cluster, as `--scheduler ADDRESS` would name it."""
-    with LocalCluster(
-        n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None
-    ) as c:
+    with local_cluster(1) as c:
         yield c
 
 
