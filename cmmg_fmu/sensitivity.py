@@ -1,4 +1,5 @@
-"""Sobol indices (SALib) of a sweep's metrics from its table: DIR/sobol.csv and DIR/sobol.png.
+"""Sobol indices (SALib) of a sweep's metrics from its table: DIR/sobol.csv, DIR/sobol.png
+(and DIR/sobol_s2.csv for a design with second-order indices).
 
 Saltelli's estimators need the model output of every sample of the matrix, in order; a sweep
 with failed or missing samples has no indices until those are run (``cmmg sweep --resume``).
@@ -7,6 +8,7 @@ with failed or missing samples has no indices until those are run (``cmmg sweep 
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import warnings
@@ -17,41 +19,52 @@ import numpy as np
 from .sweep_run import DEFINITION, TABLE, read_table
 
 COLUMNS = ("metric", "parameter", "S1", "S1_conf", "ST", "ST_conf")
+S2_COLUMNS = ("metric", "parameter", "other", "S2", "S2_conf")
 
 
 class SensitivityError(ValueError):
     """The table cannot give Sobol indices; the message says which samples are the reason."""
 
 
-def sobol_indices(spec: dict, rows: list[dict]) -> list[dict]:
+def sobol_indices(spec: dict, rows: list[dict]) -> tuple[list[dict], list[dict]]:
     """First-order and total indices with their 95 % confidence half-widths (bootstrap), per
-    metric and parameter. ``spec`` is sweep.json's "analysis" (sweep_run.analysis_spec). A
+    metric and parameter, and the second-order indices per pair if the design has them
+    (else an empty list). ``spec`` is sweep.json's "analysis" (sweep_run.analysis_spec). A
     metric that is NaN in some sample (a milestone never reached), or constant, gets NaN."""
-    from SALib.analyze import sobol
-
     if spec["method"] != "sobol":
         raise SensitivityError(
             f"sweep {spec['name']!r} has method = {spec['method']!r}; Sobol indices need 'sobol'"
         )
-    prob = spec["problem"]
-    d = prob["num_vars"]
+    names = spec["problem"]["names"]
+    d = len(names)
     _check_complete(rows, spec["samples"] * (2 * d + 2 if spec["second_order"] else d + 2))
-    out = []
+    first, second = [], []
     for metric in spec["metrics"]:
-        y = np.array([r[metric] for r in rows], dtype=float)
-        if not np.all(np.isfinite(y)) or np.ptp(y) == 0.0:
-            result = {k: [math.nan] * d for k in COLUMNS[2:]}
-        else:
-            with warnings.catch_warnings():  # SALib warns about its own bootstrap settings
-                warnings.simplefilter("ignore")
-                result = sobol.analyze(
-                    prob, y, calc_second_order=spec["second_order"], seed=spec["seed"]
-                )
-        for j, name in enumerate(prob["names"]):
+        result = _analyze(spec, np.array([r[metric] for r in rows], dtype=float))
+        for j, name in enumerate(names):
             row = {"metric": metric, "parameter": name}
-            row |= {k: float(result[k][j]) for k in COLUMNS[2:]}
-            out.append(row)
-    return out
+            first.append(row | {k: float(result[k][j]) for k in COLUMNS[2:]})
+        if spec["second_order"]:
+            for j, k in itertools.combinations(range(d), 2):
+                second.append(
+                    {"metric": metric, "parameter": names[j], "other": names[k]}
+                    | {key: float(result[key][j][k]) for key in S2_COLUMNS[3:]}
+                )
+    return first, second
+
+
+def _analyze(spec: dict, y: np.ndarray) -> dict:
+    from SALib.analyze import sobol
+
+    d = spec["problem"]["num_vars"]
+    if not np.all(np.isfinite(y)) or np.ptp(y) == 0.0:
+        nan = {k: [math.nan] * d for k in COLUMNS[2:]}
+        return nan | {k: np.full((d, d), math.nan) for k in S2_COLUMNS[3:]}
+    with warnings.catch_warnings():  # SALib warns about its own bootstrap settings
+        warnings.simplefilter("ignore")
+        return sobol.analyze(
+            spec["problem"], y, calc_second_order=spec["second_order"], seed=spec["seed"]
+        )
 
 
 def _check_complete(rows: list[dict], n: int) -> None:
@@ -77,18 +90,25 @@ def _ids(ids: list[int]) -> str:
 
 def analyze(out_dir: str | Path) -> list[dict]:
     """Indices of the sweep in ``out_dir`` (sweep.json, samples.csv), written to sobol.csv
-    and sobol.png there."""
+    and sobol.png there (and the second-order ones to sobol_s2.csv); the first-order and
+    total indices."""
     out = Path(out_dir)
     if not (out / DEFINITION).exists():
         raise SensitivityError(f"{out}: no {DEFINITION}; is it the directory of a cmmg sweep?")
     spec = json.loads((out / DEFINITION).read_text())["analysis"]
-    indices = sobol_indices(spec, read_table(out / TABLE))
-    with (out / "sobol.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+    first, second = sobol_indices(spec, read_table(out / TABLE))
+    _write_csv(out / "sobol.csv", COLUMNS, first)
+    if second:
+        _write_csv(out / "sobol_s2.csv", S2_COLUMNS, second)
+    plot(first, out / "sobol.png", f"{spec['name']}: Sobol indices (N = {spec['samples']})")
+    return first
+
+
+def _write_csv(path: Path, columns: tuple[str, ...], rows: list[dict]) -> None:
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
-        writer.writerows(indices)
-    plot(indices, out / "sobol.png", f"{spec['name']}: Sobol indices (N = {spec['samples']})")
-    return indices
+        writer.writerows(rows)
 
 
 def plot(indices: list[dict], path: Path, title: str) -> None:

@@ -232,3 +232,29 @@ def test_grid_and_latin_samples():
     for column, (low, high) in zip(x.T, ((3.0, 7.0), (7000.0, 9000.0)), strict=True):
         strata = np.floor((column - low) / (high - low) * 10)
         assert sorted(strata) == list(range(10))
+
+
+# ---------------------------------------------------------------------- the Sobol analysis
+def test_sobol_analysis_recovers_the_ishigami_indices():
+    """The analysis of a table on the Ishigami function (an analytic case, a = 7, b = 0.1:
+    Sobol' & Levitan 1999) gives its known first-order, total and second-order indices."""
+    a, b = 7.0, 0.1
+    problem = {"num_vars": 3, "names": ["x1", "x2", "x3"], "bounds": [[-math.pi, math.pi]] * 3}
+    x = saltelli.sample(problem, 1024, calc_second_order=True, seed=3)
+    y = np.sin(x[:, 0]) * (1.0 + b * x[:, 2] ** 4) + a * np.sin(x[:, 1]) ** 2
+    rows = [{"sample": i, "status": "ok", "error": "", "y": v} for i, v in enumerate(y)]
+    spec = {"name": "ishigami", "method": "sobol", "problem": problem, "samples": 1024}
+    spec |= {"second_order": True, "seed": 3, "metrics": ["y"]}
+    first, second = sensitivity.sobol_indices(spec, rows)
+    pi4, pi8 = math.pi**4, math.pi**8
+    v1, v2, v13 = 0.5 * (1 + b * pi4 / 5) ** 2, a**2 / 8, 8 * b**2 * pi8 / 225
+    v = v1 + v2 + v13
+    exact = {"x1": (v1 / v, (v1 + v13) / v), "x2": (v2 / v, v2 / v), "x3": (0.0, v13 / v)}
+    for r in first:
+        s1, st = exact[r["parameter"]]
+        assert abs(r["S1"] - s1) <= r["S1_conf"], r
+        assert abs(r["ST"] - st) <= r["ST_conf"], r
+    s2 = {(r["parameter"], r["other"]): r for r in second}
+    assert set(s2) == {("x1", "x2"), ("x1", "x3"), ("x2", "x3")}
+    assert abs(s2[("x1", "x3")]["S2"] - v13 / v) <= s2[("x1", "x3")]["S2_conf"]
+    assert abs(s2[("x1", "x2")]["S2"]) <= s2[("x1", "x2")]["S2_conf"]
