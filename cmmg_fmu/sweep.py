@@ -113,12 +113,12 @@ TOP: dict[str, tuple] = {
         list(DEFAULT_METRICS),
     ),
     "metrics_day": (
-        lambda x: scenario_mod._non_negative(x),
+        lambda x: _number(x) and x >= 0,
         "days after tau = 0 >= 0 (the first void on or after it is measured)",
         28.0,
     ),
     "sample_timeout_s": (
-        lambda x: scenario_mod._positive(x),
+        lambda x: _number(x) and x > 0,
         "seconds > 0 of wall time after which a sample is stopped and recorded as an error",
         math.inf,
     ),
@@ -175,6 +175,11 @@ def from_dict(data: dict, source: str = "<sweep>") -> Sweep:
         sample_timeout_s=None if math.isinf(v["sample_timeout_s"]) else v["sample_timeout_s"],
         definition=data,
     )
+
+
+def _number(x) -> bool:
+    """A finite int or float (TOML booleans are not numbers here)."""
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
 def _int(x) -> bool:
@@ -247,7 +252,7 @@ def _parameter(p: dict, i: int, method: str, base, source: str) -> Parameter:
     if key in CATEGORICAL:
         raise SweepError(f"{where}: {key} is categorical; give values = [...] (grid only)")
     low, high = p.get("min"), p.get("max")
-    if not (scenario_mod._finite(low) and scenario_mod._finite(high) and low < high):
+    if not (_number(low) and _number(high) and low < high):
         raise SweepError(
             f"{where}: {key} needs numbers min < max (got min = {low!r}, max = {high!r})"
         )
@@ -271,7 +276,7 @@ def _explicit(p: dict, key: str, method: str, where: str) -> Parameter:
         ok = isinstance(values, list) and values and all(x in CATEGORICAL[key] for x in values)
         allowed = f"a list of {', '.join(CATEGORICAL[key])}"
     else:
-        ok = isinstance(values, list) and values and all(scenario_mod._finite(x) for x in values)
+        ok = isinstance(values, list) and values and all(_number(x) for x in values)
         allowed = "a non-empty list of numbers"
     if not ok:
         raise SweepError(
