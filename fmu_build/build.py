@@ -21,6 +21,7 @@ import platform
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
@@ -130,9 +131,29 @@ def _import_state_restored(stage: Path) -> Iterator[None]:
                 del sys.modules[name]
 
 
+def libpython() -> str:
+    """The shared CPython library the FMU's code needs in a host that is not Python.
+
+    The path of this interpreter's libpython, or, for an interpreter built without one
+    (``--enable-shared`` off), the library's usual file name for the loader to find.
+    """
+    version = sysconfig.get_config_var("VERSION") or f"{sys.version_info[0]}.{sys.version_info[1]}"
+    soname = f"libpython{version}{sys.abiflags}.so.1.0"
+    if sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        name = sysconfig.get_config_var("INSTSONAME") or soname
+        path = Path(sysconfig.get_config_var("LIBDIR") or "") / name
+        if path.is_file():
+            return str(path)
+    return soname
+
+
 def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
     if not identifier.isidentifier() or not all(c.isalnum() or c in "-" for c in guid):
         raise BuildError(f"unexpected modelIdentifier {identifier!r} or GUID {guid!r}")
+    library = libpython()
+    for path in (library, sys.executable):
+        if '"' in path or "\\" in path:
+            raise BuildError(f"cannot embed the path {path!r} in the status shim")
     command = [
         compiler,
         "-std=c99",
@@ -140,10 +161,14 @@ def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
         "-fPIC",
         "-shared",
         "-fvisibility=hidden",
+        "-pthread",
         "-Wall",
         "-Wextra",
         f'-DSHIM_INNER_LIBRARY="{identifier}_pythonfmu.so"',
         f'-DSHIM_GUID="{guid}"',
+        f'-DSHIM_PYTHON_VERSION="{sys.version_info[0]}.{sys.version_info[1]}"',
+        f'-DSHIM_LIBPYTHON="{library}"',
+        f'-DSHIM_PYTHON_EXECUTABLE="{sys.executable}"',
         "-o",
         str(out),
         str(SHIM_SOURCE),

@@ -9,20 +9,37 @@
  * logged during each call and returns max(inner status, logged status). It also enforces the
  * FMI 2.0 error state: after fmi2Error only inquiries, state restore and fmi2Reset are allowed.
  *
+ * In a host that is not Python it also provides the CPython runtime that pythonfmu's binary
+ * expects (see ensure_python and docs/c_host.md).
+ *
  * Build (done by fmu_build.build):
- *   cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden \
- *      -DSHIM_INNER_LIBRARY='"X_pythonfmu.so"' -DSHIM_GUID='"..."' fmi2_status_shim.c -ldl
+ *   cc -std=c99 -O2 -fPIC -shared -fvisibility=hidden -pthread \
+ *      -DSHIM_INNER_LIBRARY='"X_pythonfmu.so"' -DSHIM_GUID='"..."' \
+ *      -DSHIM_PYTHON_VERSION='"3.11"' -DSHIM_LIBPYTHON='"/path/libpython3.11.so.1.0"' \
+ *      -DSHIM_PYTHON_EXECUTABLE='"/path/bin/python3"' \
+ *      fmi2_status_shim.c -ldl
  */
 
 /* dladdr is a GNU extension; strdup/vsnprintf need POSIX declarations under -std=c99. */
 #define _GNU_SOURCE
 
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+
+#ifndef SHIM_PYTHON_VERSION
+#error "SHIM_PYTHON_VERSION (e.g. \"3.11\", the Python the FMU was built with) must be defined"
+#endif
+#ifndef SHIM_LIBPYTHON
+#error "SHIM_LIBPYTHON (path or file name of that Python's shared library) must be defined"
+#endif
+#ifndef SHIM_PYTHON_EXECUTABLE
+#error "SHIM_PYTHON_EXECUTABLE (sys.executable of that Python) must be defined"
+#endif
 
 #ifndef SHIM_INNER_LIBRARY
 #error "SHIM_INNER_LIBRARY (file name of the wrapped pythonfmu library) must be defined"
@@ -401,6 +418,115 @@ static void free_shim(ShimInstance *s)
     free(s);
 }
 
+/* ---- The CPython runtime in a host that is not Python ----------------------------------- */
+
+/* pythonfmu's binary does not link libpython: it takes the CPython API from the symbols already
+ * global in the process, as in a Python host. In any other host it fails to load ("undefined
+ * symbol: _Py_NoneStruct"). And when it finds no interpreter running it starts one that its
+ * library destructor finalizes at process exit, after the C++ extension modules of scipy have
+ * been destroyed: the host crashes at exit (SIGSEGV in Py_FinalizeEx, about half the runs of
+ * tests/c_host). So before the inner library is loaded, the shim makes libpython global
+ * (RTLD_GLOBAL) and starts the interpreter itself, without signal handlers (the host keeps
+ * its SIGINT) and never finalizes it; pythonfmu then finds it running and leaves it alone.
+ * The interpreter is named after the one that built the FMU, so that it finds the same
+ * standard library and site-packages (a venv's too) instead of the first python3 on PATH. */
+
+static pthread_mutex_t python_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void *python_symbol(const char *name)
+{
+    return dlsym(RTLD_DEFAULT, name);
+}
+
+static int make_libpython_global(const fmi2CallbackFunctions *host, const char *name)
+{
+    if (python_symbol("Py_IsInitialized") != NULL) {
+        return 1; /* a Python host, or libpython linked or preloaded by the host */
+    }
+    /* First the build machine's library, then whatever the loader finds under its name. */
+    const char *base = strrchr(SHIM_LIBPYTHON, '/');
+    base = base == NULL ? SHIM_LIBPYTHON : base + 1;
+    if (dlopen(SHIM_LIBPYTHON, RTLD_NOW | RTLD_GLOBAL) == NULL &&
+        dlopen(base, RTLD_NOW | RTLD_GLOBAL) == NULL) {
+        shim_log(host, name, fmi2Error,
+                 "fmi2Instantiate: this FMU runs Python " SHIM_PYTHON_VERSION
+                 " code and needs its shared library, but neither " SHIM_LIBPYTHON
+                 " nor %s can be loaded (%s); add its directory to LD_LIBRARY_PATH or preload "
+                 "it with LD_PRELOAD (docs/c_host.md)",
+                 base, dlerror());
+        return 0;
+    }
+    return 1;
+}
+
+/* Py_InitializeEx aborts the process when it cannot find the standard library; a wrong
+ * PYTHONHOME is the usual cause and is refused here instead. */
+static int python_home_usable(const fmi2CallbackFunctions *host, const char *name)
+{
+    const char *home = getenv("PYTHONHOME");
+    if (home == NULL || home[0] == '\0') {
+        return 1;
+    }
+    size_t length = strcspn(home, ":"); /* PYTHONHOME may be prefix:exec_prefix */
+    char path[4096];
+    int n = snprintf(path, sizeof path, "%.*s/lib/python" SHIM_PYTHON_VERSION "/encodings",
+                     (int)length, home);
+    if (n > 0 && (size_t)n < sizeof path) {
+        FILE *probe = fopen(path, "r"); /* opening a directory for reading works on Linux */
+        if (probe != NULL) {
+            fclose(probe);
+            return 1;
+        }
+    }
+    shim_log(host, name, fmi2Error,
+             "fmi2Instantiate: PYTHONHOME=%s has no Python " SHIM_PYTHON_VERSION
+             " standard library (no %s); the interpreter would abort the process",
+             home, path);
+    return 0;
+}
+
+static int start_python(const fmi2CallbackFunctions *host, const char *name)
+{
+    int (*is_initialized)(void) = NULL;
+    void *(*decode)(const char *, size_t *) = NULL;
+    void (*set_program_name)(const void *) = NULL;
+    void (*initialize)(int) = NULL;
+    void *(*save_thread)(void) = NULL;
+    const char *names[] = {"Py_IsInitialized", "Py_DecodeLocale", "Py_SetProgramName",
+                           "Py_InitializeEx", "PyEval_SaveThread"};
+    void *targets[] = {&is_initialized, &decode, &set_program_name, &initialize, &save_thread};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; ++i) {
+        void *symbol = python_symbol(names[i]);
+        if (symbol == NULL) {
+            shim_log(host, name, fmi2Error, "fmi2Instantiate: libpython lacks %s", names[i]);
+            return 0;
+        }
+        memcpy(targets[i], &symbol, sizeof symbol);
+    }
+    if (is_initialized()) {
+        return 1;
+    }
+    if (!python_home_usable(host, name)) {
+        return 0;
+    }
+    /* Kept for the interpreter's lifetime, as Py_SetProgramName requires. */
+    void *program = decode(SHIM_PYTHON_EXECUTABLE, NULL);
+    if (program != NULL) {
+        set_program_name(program);
+    }
+    initialize(0);
+    save_thread(); /* release the GIL: pythonfmu takes it per call, from any thread */
+    return 1;
+}
+
+static int ensure_python(const fmi2CallbackFunctions *host, const char *name)
+{
+    pthread_mutex_lock(&python_lock);
+    int ready = make_libpython_global(host, name) && start_python(host, name);
+    pthread_mutex_unlock(&python_lock);
+    return ready;
+}
+
 static void *default_allocate(size_t count, size_t size)
 {
     return calloc(count, size);
@@ -459,7 +585,8 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     s->instanceName = nameCopy;
     s->host = *functions;
     s->debugLogging = loggingOn == fmi2True;
-    if (!load_inner(&s->api, &s->host, s->instanceName)) {
+    if (!ensure_python(&s->host, s->instanceName) ||
+        !load_inner(&s->api, &s->host, s->instanceName)) {
         free_shim(s);
         return NULL;
     }
