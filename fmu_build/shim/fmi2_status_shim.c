@@ -424,7 +424,7 @@ static void free_shim(ShimInstance *s)
  * global in the process, as in a Python host. In any other host it fails to load ("undefined
  * symbol: _Py_NoneStruct"). And when it finds no interpreter running it starts one that its
  * library destructor finalizes at process exit, after the C++ extension modules of scipy have
- * been destroyed: the host crashes at exit (SIGSEGV in Py_FinalizeEx, about half the runs of
+ * been destroyed: the host crashes at exit (SIGSEGV in Py_FinalizeEx, 14 of 20 runs of
  * tests/c_host). So before the inner library is loaded, the shim makes libpython global
  * (RTLD_GLOBAL) and starts the interpreter itself, without signal handlers (the host keeps
  * its SIGINT) and never finalizes it; pythonfmu then finds it running and leaves it alone.
