@@ -230,6 +230,62 @@ def _unit_of(fmu: _Fmu, variable, used: dict) -> str | None:
     return None
 
 
+def _tag(namespace: str, name: str) -> str:
+    return f"{{{namespace}}}{name}"
+
+
+def _connector(holder: ET.Element, name: str, kind: str, fmu: _Fmu, variable, units: dict):
+    connector = ET.SubElement(holder, _tag(SSD, "Connector"), name=name, kind=kind)
+    _type_element(connector, SSC, variable.type, unit=_unit_of(fmu, variable, units))
+
+
+def _system_inputs(system, inputs, fmus, kinds, units) -> None:
+    """The system's input connectors, each driving one component input."""
+    if not inputs:
+        return
+    holder = ET.SubElement(system, _tag(SSD, "Connectors"))
+    for outer, (component, name) in inputs.items():
+        if component not in fmus:
+            raise SSPExportError(f"system input {outer}: no component {component!r}")
+        variable = fmus[component].variable(component, name)
+        if variable.causality != "input":
+            raise SSPExportError(f"system input {outer}: {component}.{name} is not an input")
+        kinds[component][name] = "input"
+        _connector(holder, outer, "input", fmus[component], variable, units)
+
+
+def _components(system, components, fmus, kinds, units) -> None:
+    elements = ET.SubElement(system, _tag(SSD, "Elements"))
+    for c in components:
+        element = ET.SubElement(
+            elements, _tag(SSD, "Component"), name=c.name, type=FMU_MIME, source=_source(c)
+        )
+        if kinds[c.name]:
+            holder = ET.SubElement(element, _tag(SSD, "Connectors"))
+            for name, kind in kinds[c.name].items():
+                _connector(holder, name, kind, fmus[c.name], fmus[c.name].variables[name], units)
+
+
+def _connections(system, connections, inputs) -> None:
+    links = [
+        {"startConnector": outer, "endElement": c, "endConnector": n}
+        for outer, (c, n) in inputs.items()
+    ]
+    links += [
+        {
+            "startElement": link.start[0],
+            "startConnector": link.start[1],
+            "endElement": link.end[0],
+            "endConnector": link.end[1],
+        }
+        for link in connections
+    ]
+    if links:  # the schema wants at least one Connection in Connections
+        holder = ET.SubElement(system, _tag(SSD, "Connections"))
+        for attributes in links:
+            ET.SubElement(holder, _tag(SSD, "Connection"), attributes)
+
+
 def _ssd(
     name: str,
     description: str,
@@ -243,69 +299,25 @@ def _ssd(
     kinds = _connector_kinds(components, connections, fmus)
     units: dict = {}
     root = ET.Element(
-        f"{{{SSD}}}SystemStructureDescription",
+        _tag(SSD, "SystemStructureDescription"),
         version="1.0",
         name=name,
         generationTool=f"cmmg-fmu {__version__} (cmmg_fmu.ssp_export)",
         generationDateAndTime=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     )
-    system = ET.SubElement(root, f"{{{SSD}}}System", name=name, description=description)
-    if system_inputs:
-        holder = ET.SubElement(system, f"{{{SSD}}}Connectors")
-        for outer, (component, variable_name) in system_inputs.items():
-            variable = fmus[component].variable(component, variable_name)
-            kinds[component][variable_name] = "input"
-            connector = ET.SubElement(holder, f"{{{SSD}}}Connector", name=outer, kind="input")
-            unit = _unit_of(fmus[component], variable, units)
-            _type_element(connector, SSC, variable.type, unit=unit)
+    # Children in the order of the SSP 1.0 schema.
+    system = ET.SubElement(root, _tag(SSD, "System"), name=name, description=description)
+    _system_inputs(system, system_inputs, fmus, kinds, units)
     if has_parameters:
-        bindings = ET.SubElement(system, f"{{{SSD}}}ParameterBindings")
-        ET.SubElement(bindings, f"{{{SSD}}}ParameterBinding", source=PARAMETERS)
-    elements = ET.SubElement(system, f"{{{SSD}}}Elements")
-    for c in components:
-        element = ET.SubElement(
-            elements, f"{{{SSD}}}Component", name=c.name, type=FMU_MIME, source=_source(c)
-        )
-        if kinds[c.name]:
-            holder = ET.SubElement(element, f"{{{SSD}}}Connectors")
-            for connector_name, kind in kinds[c.name].items():
-                variable = fmus[c.name].variables[connector_name]
-                connector = ET.SubElement(
-                    holder, f"{{{SSD}}}Connector", name=connector_name, kind=kind
-                )
-                unit = _unit_of(fmus[c.name], variable, units)
-                _type_element(connector, SSC, variable.type, unit=unit)
-    if not (system_inputs or connections):
-        _units_element(root, f"{{{SSD}}}Units", units)
-        _experiment(root, stop_time)
-        return _xml(root)
-    links = ET.SubElement(system, f"{{{SSD}}}Connections")
-    for outer, (component, variable_name) in system_inputs.items():
-        ET.SubElement(
-            links,
-            f"{{{SSD}}}Connection",
-            startConnector=outer,
-            endElement=component,
-            endConnector=variable_name,
-        )
-    for connection in connections:
-        ET.SubElement(
-            links,
-            f"{{{SSD}}}Connection",
-            startElement=connection.start[0],
-            startConnector=connection.start[1],
-            endElement=connection.end[0],
-            endConnector=connection.end[1],
-        )
-    _units_element(root, f"{{{SSD}}}Units", units)
-    _experiment(root, stop_time)
-    return _xml(root)
-
-
-def _experiment(root: ET.Element, stop_time: float | None) -> None:
-    experiment = ET.SubElement(root, f"{{{SSD}}}DefaultExperiment", startTime="0.0")
+        bindings = ET.SubElement(system, _tag(SSD, "ParameterBindings"))
+        ET.SubElement(bindings, _tag(SSD, "ParameterBinding"), source=PARAMETERS)
+    _components(system, components, fmus, kinds, units)
+    _connections(system, connections, system_inputs)
+    _units_element(root, _tag(SSD, "Units"), units)
+    experiment = ET.SubElement(root, _tag(SSD, "DefaultExperiment"), startTime="0.0")
     if stop_time is not None:
         experiment.set("stopTime", repr(float(stop_time)))
+    return _xml(root)
 
 
 def _ssv(name: str, components: Sequence[Component], fmus: dict[str, _Fmu]) -> bytes:
