@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import shutil
 import subprocess
+import sysconfig
 from pathlib import Path
 
 import pytest
@@ -23,6 +24,11 @@ def c_host(tmp_path_factory) -> Path:
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         pytest.skip("no C compiler (cc or gcc) on this machine to build the C test host")
+    if not sysconfig.get_config_var("Py_ENABLE_SHARED"):
+        pytest.skip(
+            "this Python has no shared libpython (built without --enable-shared), which a "
+            "non-Python host needs to run the FMU (docs/c_host.md)"
+        )
     exe = tmp_path_factory.mktemp("c_host") / "cmmg_c_host"
     command = [compiler, "-std=c99", "-Wall", "-Wextra", "-Werror", "-O2"]
     subprocess.run([*command, "-o", str(exe), str(SOURCE), "-ldl"], check=True)
