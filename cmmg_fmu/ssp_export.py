@@ -378,13 +378,17 @@ def write_ssp(
     ssv = _ssv(name, components, fmus) if has_parameters else None
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(out.name + ".partial")
-    with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as package:
-        package.writestr("SystemStructure.ssd", ssd)
-        if ssv is not None:
-            package.writestr(PARAMETERS, ssv)
-        for source in sorted({_source(c): c.fmu for c in components}.items()):
-            package.write(source[1], source[0])
-    partial.replace(out)
+    try:
+        with zipfile.ZipFile(partial, "w", compression=zipfile.ZIP_DEFLATED) as package:
+            package.writestr("SystemStructure.ssd", ssd)
+            if ssv is not None:
+                package.writestr(PARAMETERS, ssv)
+            for source, fmu in sorted({_source(c): c.fmu for c in components}.items()):
+                package.write(fmu, source)
+        partial.replace(out)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
     return out
 
 
