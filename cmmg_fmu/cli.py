@@ -384,7 +384,13 @@ def _export_ssp(args) -> int:
 
     from fmu_build import build_fmu
 
-    from .ssp_export import OutletNames, SSPExportError, bladder_urethra_system, write_ssp
+    from .ssp_export import (
+        OutletNames,
+        SSPExportError,
+        bladder_urethra_system,
+        parameter_start_values,
+        write_ssp,
+    )
 
     names = OutletNames(
         args.bladder_pressure,
@@ -400,8 +406,13 @@ def _export_ssp(args) -> int:
         return 2
     with tempfile.TemporaryDirectory(prefix="cmmg_ssp_") as tmp:
         bladder = Path(args.bladder) if args.bladder else build_fmu(tmp)
+        if not Path(args.urethra).is_file():
+            print(f"cmmg export-ssp: urethra FMU {args.urethra} not found", file=sys.stderr)
+            return 2
+        # every urethra parameter goes into the package, the given ones with their new value
+        urethra = {**parameter_start_values(args.urethra), **parameters["urethra"]}
         components, connections = bladder_urethra_system(
-            bladder, args.urethra, parameters["urethra"], names, parameters["bladder"]
+            bladder, args.urethra, urethra, names, parameters["bladder"]
         )
         inputs = {"Q_in": ("bladder", "Q_in")} if args.inflow_input else None
         try:

@@ -392,6 +392,16 @@ def write_ssp(
     return out
 
 
+def parameter_start_values(fmu: Path | str) -> dict[str, Value]:
+    """The start values of an FMU's parameters, by name (to write them all into the SSP)."""
+    md = read_model_description(str(fmu), validate=False)
+    return {
+        v.name: _parse(v.type, v.start)
+        for v in md.modelVariables
+        if v.causality == "parameter" and v.start is not None and v.type in _TYPES
+    }
+
+
 def fmpy_parameter_set(ssp: Path | str):
     """The package's parameter bindings as an ``fmpy.ssp.ssd.ParameterSet`` for simulate_ssp.
 
@@ -410,6 +420,9 @@ def fmpy_parameter_set(ssp: Path | str):
                     Parameter(name=p.name, type=p.type, value=_parse(p.type, p.value))
                 )
     return merged
+
+
+_TYPES = ("Real", "Integer", "Boolean")
 
 
 def _parse(kind: str, literal: str) -> Value:
