@@ -406,13 +406,14 @@ def _export_ssp(args) -> int:
         return 2
     with tempfile.TemporaryDirectory(prefix="cmmg_ssp_") as tmp:
         bladder = Path(args.bladder) if args.bladder else build_fmu(tmp)
-        if not Path(args.urethra).is_file():
-            print(f"cmmg export-ssp: urethra FMU {args.urethra} not found", file=sys.stderr)
+        urethra_fmu = Path(args.urethra) if args.urethra else build_fmu(tmp, slave="linear_urethra")
+        if not urethra_fmu.is_file():
+            print(f"cmmg export-ssp: urethra FMU {urethra_fmu} not found", file=sys.stderr)
             return 2
         # every urethra parameter goes into the package, the given ones with their new value
-        urethra = {**parameter_start_values(args.urethra), **parameters["urethra"]}
+        urethra = {**parameter_start_values(urethra_fmu), **parameters["urethra"]}
         components, connections = bladder_urethra_system(
-            bladder, args.urethra, urethra, names, parameters["bladder"]
+            bladder, urethra_fmu, urethra, names, parameters["bladder"]
         )
         inputs = {"Q_in": ("bladder", "Q_in")} if args.inflow_input else None
         try:
@@ -516,7 +517,11 @@ def main(argv: list[str] | None = None) -> int:
 
     p = sub.add_parser("export-ssp", help="write the bladder + urethra system as an SSP")
     p.add_argument("--out", required=True, help="the .ssp file to write")
-    p.add_argument("--urethra", required=True, help="urethra FMU (pressure input, flow output)")
+    p.add_argument(
+        "--urethra",
+        help="urethra FMU with a pressure input and a flow output (default: LinearUrethra.fmu, "
+        "built)",
+    )
     p.add_argument("--bladder", help="use this CMMGBladder.fmu instead of building one")
     p.add_argument(
         "--parameter",

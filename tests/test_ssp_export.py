@@ -1,14 +1,9 @@
-"""The bladder + urethra system exported as an SSP package and read and run by fmpy's SSP support.
-
-The urethra is a stand-in FMU built here from tests/ssp/cmmg_test_urethra.py (Eq. 13 as a
-pythonfmu slave whose default parameters are not the sham ones).
-"""
+"""The bladder + LinearUrethra system exported as an SSP package, read and run by fmpy's SSP
+support (docs/ssp.md)."""
 
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -31,34 +26,23 @@ from cmmg_fmu.ssp_export import (
     write_ssp,
 )
 
-STANDIN = Path(__file__).parent / "ssp" / "cmmg_test_urethra.py"
 SHAM = get("sham")
 URETHRA = {"P_c": SHAM.value("P_c"), "alpha": SHAM.value("alpha")}  # Eq. 13, sham
 
 
-def _external_outlet(fmu: Path) -> None:
-    names = {v.name for v in read_model_description(str(fmu)).modelVariables}
-    if not {"external_outlet", "Q_out"} <= names:
-        pytest.skip("this CMMGBladder.fmu has no external_outlet/Q_out (issue 5 item 1)")
-
-
 @pytest.fixture(scope="module")
-def urethra_fmu(tmp_path_factory) -> Path:
-    """The stand-in urethra FMU, built by pythonfmu in a separate process."""
-    out = tmp_path_factory.mktemp("urethra")
-    command = [sys.executable, "-m", "pythonfmu", "build", "-f", str(STANDIN), "-d", str(out)]
-    subprocess.run([*command, "--no-external-tool"], check=True, capture_output=True)
-    return out / "CMMGTestUrethra.fmu"
+def urethra_fmu(outlet_fmus) -> Path:
+    """The freshly built LinearUrethra.fmu (Eq. 13 as its own FMU)."""
+    return outlet_fmus / "LinearUrethra.fmu"
 
 
 @pytest.fixture(scope="module")
 def exported(bladder_fmu, urethra_fmu, tmp_path_factory) -> Path:
-    """The package as the command line writes it."""
-    _external_outlet(bladder_fmu)
+    """The package as the command line writes it: alpha given, P_c the FMU's start value."""
     out = tmp_path_factory.mktemp("ssp") / "system.ssp"
     args = ["export-ssp", "--out", str(out), "--bladder", str(bladder_fmu)]
     args += ["--urethra", str(urethra_fmu), "--stop-time", "86400"]
-    args += [f"--parameter=urethra.{k}={v!r}" for k, v in URETHRA.items()]
+    args += [f"--parameter=urethra.alpha={URETHRA['alpha']!r}"]
     assert cmmg(args) == 0
     return out
 
@@ -68,11 +52,11 @@ def test_fmpy_reads_components_and_connections(exported, bladder_fmu, urethra_fm
     components = {c.name: c for c in ssd.system.elements}
     assert {n: c.source for n, c in components.items()} == {
         "bladder": "resources/CMMGBladder.fmu",
-        "urethra": "resources/CMMGTestUrethra.fmu",
+        "urethra": "resources/LinearUrethra.fmu",
     }
     with zipfile.ZipFile(exported) as package:
         assert package.read("resources/CMMGBladder.fmu") == bladder_fmu.read_bytes()
-        assert package.read("resources/CMMGTestUrethra.fmu") == urethra_fmu.read_bytes()
+        assert package.read("resources/LinearUrethra.fmu") == urethra_fmu.read_bytes()
     links = {
         (c.startElement, c.startConnector, c.endElement, c.endConnector)
         for c in ssd.system.connections
@@ -95,8 +79,8 @@ def test_fmpy_reads_the_parameter_values(exported):
     read = {p.name: (p.type, p.value, p.unit) for p in values.parameters}
     assert read == {
         "bladder.external_outlet": ("Boolean", "true", None),
-        "urethra.P_c": ("Real", repr(URETHRA["P_c"]), None),  # the stand-in declares no units
-        "urethra.alpha": ("Real", repr(URETHRA["alpha"]), None),
+        "urethra.P_c": ("Real", repr(URETHRA["P_c"]), "Pa"),
+        "urethra.alpha": ("Real", repr(URETHRA["alpha"]), "Pa.s/m3"),
     }
     typed = {p.name: p.value for p in fmpy_parameter_set(exported).parameters}
     assert typed == {
@@ -154,7 +138,6 @@ OBSERVED = ("Q", "cycle_count", *(f"last_void.{k}" for k in TARGETS), "last_void
 def fill(bladder_fmu, unzipped):
     """Inflow Q_in(t): the fast fill up to the step that triggers the void, sham inflow after,
     so that the void itself is a sham void; and the stop time."""
-    _external_outlet(bladder_fmu)
     d = Driver(bladder_fmu, unzipped, "trigger").start(Q_in=Q_FILL)
     steps_to_trigger = math.ceil(d.get("t_next_event") / H)
     d.close()
@@ -218,11 +201,12 @@ def test_sham_void_through_the_ssp_matches_the_fmu_alone(
 def test_fmpy_simulate_ssp_alone_ignores_the_parameter_bindings(
     bladder_fmu, urethra_fmu, tmp_path, fill
 ):
-    """Without fmpy_parameter_set the stand-in keeps P_c = 0, alpha = 1 (docs/ssp.md)."""
+    """Without fmpy_parameter_set external_outlet stays false (docs/ssp.md): the bladder voids
+    through its internal urethra and its outflow is not the urethra FMU's."""
     result = _simulate(bladder_fmu, urethra_fmu, tmp_path, fill, parameter_set=False)
-    p_max = result["bladder.P"].max()
-    assert result["urethra.Q"].max() == pytest.approx(p_max / 1.0)  # Q = (P - 0) / 1
-    assert result["bladder.Q"].max() < 1e-6  # the bladder still voids through its own urethra
+    assert result[-1]["bladder.cycle_count"] == 1
+    lag = np.abs(result["bladder.Q"][1:] - result["urethra.Q"][:-1]).max()
+    assert lag > 1e-3 * result["bladder.Q"].max()
 
 
 def test_extract_leaves_the_package_intact(exported):
