@@ -261,3 +261,23 @@ def test_external_outlet_cycle_empties_and_then_passes_only_the_inflow():
     assert cycle.outputs()["Q"] == q_in  # an empty bladder passes at most the inflow
     assert V_in == pytest.approx(q_in * 100.0, rel=1e-12)
     assert V_out == pytest.approx(V0 + V_in, rel=1e-12)  # mass balance
+
+
+def test_a_foreign_urethra_fmu_with_its_own_names_couples_like_ours(outlet_fmus, tmp_path):
+    """Any FMI 2.0 co-simulation FMU with a pressure input and a flow output: a plain
+    pythonfmu export with other variable names, given by path, with the sham parameters set
+    from the scenario, voids as the internal urethra does (1 % at the 10 ms coupling step)."""
+    from pythonfmu.builder import FmuBuilder
+
+    script = Path(__file__).parent / "third_party" / "acme_urethra.py"
+    acme = FmuBuilder.build_FMU(script, dest=tmp_path)
+    sham = get("sham")
+    urethra = {
+        "model": str(acme),
+        "pressure_variable": "p_ves",
+        "flow_variable": "q_ure",
+        "parameters": {"p_open": sham.value("P_c"), "R": sham.value("alpha")},
+    }
+    coupled, internal = last_void(outlet_fmus, urethra=urethra), last_void(outlet_fmus)
+    for key in METRICS:
+        assert coupled[key] == pytest.approx(internal[key], rel=0.01), key
