@@ -24,7 +24,7 @@ def neo_hookean_stress(lam: float, k_nc: float, factor: float = 1.0, folding: bo
     return factor * k_nc * lam * lam * (1.0 - lam**-6)
 
 
-def _triangle_pieces(a: float, c: float, b: float) -> list[tuple[float, float, float, float]]:
+def triangle_pieces(a: float, c: float, b: float) -> tuple[tuple[float, float, float, float], ...]:
     """Linear pieces (lo, hi, p, q) of the triangular density rho(x) = p + q x of Eq. 1."""
     width = b - a
     pieces = []
@@ -34,7 +34,7 @@ def _triangle_pieces(a: float, c: float, b: float) -> list[tuple[float, float, f
     if b > c:
         q = -2.0 / (width * (b - c))
         pieces.append((c, b, -q * b, q))
-    return pieces
+    return tuple(pieces)
 
 
 def collagen_stress(
@@ -46,15 +46,21 @@ def collagen_stress(
     stress lam * dPsi/dlam of Eq. 10). Integrating over the triangle (a = lambda_Rc^min,
     c = mode, b = max) gives logs and rationals; the result is C1 (in fact C2) in lam.
     """
+    return ensemble_stress(lam, a, triangle_pieces(a, c, b), m_c * k_c)
+
+
+def ensemble_stress(lam: float, a: float, pieces: tuple, scale: float) -> float:
+    """``collagen_stress`` from the triangle's ``triangle_pieces`` and scale = m_c k_c (Pa),
+    which a bladder computes once rather than at every pressure evaluation."""
     if lam <= a:
         return 0.0
-    if b - a <= 0.0:
+    if not pieces:  # a == c == b: every fibre is recruited at a
         lc = lam / a
-        return m_c * k_c * lc * (lc - 1.0)
+        return scale * lc * (lc - 1.0)
     total = 0.0
     lam2 = lam * lam
     log_lam_terms = 0.0
-    for lo, hi, p, q in _triangle_pieces(a, c, b):
+    for lo, hi, p, q in pieces:
         if lam <= lo:
             break
         top = hi if lam > hi else lam
@@ -62,7 +68,7 @@ def collagen_stress(
         #   -p lam^2/x + (q lam^2 - p lam) ln x - q lam x
         log_lam_terms += (q * lam2 - p * lam) * math.log(top / lo)
         total += -p * lam2 * (1.0 / top - 1.0 / lo) - q * lam * (top - lo)
-    return m_c * k_c * (total + log_lam_terms)
+    return scale * (total + log_lam_terms)
 
 
 def collagen_energy(
@@ -75,7 +81,7 @@ def collagen_energy(
     if lam <= a:
         return 0.0
     total = 0.0
-    for lo, hi, p, q in _triangle_pieces(a, c, b):
+    for lo, hi, p, q in triangle_pieces(a, c, b):
         if lam <= lo:
             break
         top = hi if lam > hi else lam

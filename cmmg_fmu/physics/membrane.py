@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from .constitutive import active_stress, collagen_stress, neo_hookean_stress
+from .constitutive import active_stress, ensemble_stress, neo_hookean_stress, triangle_pieces
 
 LAYER_NAMES = ("LP", "DL", "AD")
 
@@ -39,11 +39,14 @@ class Layer:
     lambda_Rc: tuple[float, float, float]
     k_c: float
     r: float
+    pieces: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "pieces", triangle_pieces(*self.lambda_Rc))
 
     def stress(self, lam: float, m_c: float) -> float:
         """Collagen Cauchy stress of this layer in Pa at tissue stretch ``lam``."""
-        a, c, b = self.lambda_Rc
-        return collagen_stress(lam, a, c, b, self.k_c, m_c)
+        return ensemble_stress(lam, self.lambda_Rc[0], self.pieces, m_c * self.k_c)
 
 
 @dataclass(frozen=True)
@@ -67,9 +70,16 @@ class Bladder:
     k_nc_factor: float = 1.0
     membrane_folding: bool = True
     _geometry: float = field(init=False, repr=False, compare=False)
+    _collagen: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_geometry", 2.0 * self.H_0 / self.R_0)
+        # per layer what its stress needs, computed once: pressure is the integrator's hot path
+        collagen = tuple(
+            (layer.r, layer.lambda_Rc[0], layer.pieces, self.m_c * layer.k_c)
+            for layer in self.layers.values()
+        )
+        object.__setattr__(self, "_collagen", collagen)
 
     def with_(self, **changes) -> Bladder:
         """A copy with some fields changed (e.g. remodelled recruitment stretches)."""
@@ -91,8 +101,8 @@ class Bladder:
     def passive_stress(self, lam: float) -> float:
         """Thickness-weighted passive Cauchy stress in Pa (bracket of Eq. 23 without SMC)."""
         sigma = neo_hookean_stress(lam, self.k_nc, self.k_nc_factor, self.membrane_folding)
-        for layer in self.layers.values():
-            sigma += layer.r * layer.stress(lam, self.m_c)
+        for r, a, pieces, scale in self._collagen:
+            sigma += r * ensemble_stress(lam, a, pieces, scale)
         return sigma
 
     def passive_pressure(self, lam: float) -> float:

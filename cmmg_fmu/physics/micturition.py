@@ -26,9 +26,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields
 
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from . import dopri
 from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
 from .urethra import leak_pressure, linear_urethra_flow
@@ -423,16 +423,14 @@ class Micturition:
             V0 = s.V0
             return _Segment(tau0, tau0, event, lambda tau: (V0, V_out0))
         events = self._events()
-        sol = solve_ivp(
+        sol = dopri.solve(
             rhs,
             (tau0, tau_stop),
             # outflow counted from the origin: its running total must not steer the step size
             [s.V0 / scale, 0.0],
-            method="RK45",
-            events=events or None,
-            dense_output=True,
             rtol=st.rtol,
             atol=st.rtol * 1e-3,
+            events=events,
         )
         if sol.status < 0:
             raise IntegrationError(

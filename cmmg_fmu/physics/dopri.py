@@ -1,0 +1,244 @@
+"""Dormand-Prince 5(4) with dense output and terminal events, on plain Python floats.
+
+The same method, step-size control, initial step, quartic dense output and event location as
+``scipy.integrate.solve_ivp(method="RK45", dense_output=True, events=...)`` (Dormand & Prince
+1980, J. Comput. Appl. Math. 6:19; dense output Shampine 1986, Math. Comp. 46:135; initial step
+Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.4), so results agree with scipy's to rounding
+(tests/test_dopri.py compares them). Why not scipy itself: the cycle's ODE has two states, and
+solve_ivp's per-step numpy work (~50 us a step, ~10 us a dense-output evaluation) was ~3/4 of a
+G&R run (docs/model.md, decision on the integrator). Only terminal events are supported, which
+is all the cycle uses.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable, Sequence
+from operator import mul
+
+from scipy.optimize import brentq
+
+_EPS = 2.220446049250313e-16  # float64 machine epsilon
+SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
+_ERROR_EXPONENT = -1.0 / 5.0  # -1 / (error estimator order + 1)
+
+_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
+_A = (
+    (),
+    (1 / 5,),
+    (3 / 40, 9 / 40),
+    (44 / 45, -56 / 15, 32 / 9),
+    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
+    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
+)
+_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
+_E = (-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40)
+_P_ROWS = (
+    (1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432),
+    (0.0, 0.0, 0.0, 0.0),
+    (
+        0.0,
+        131558114200 / 32700410799,
+        -68118460800 / 10900136933,
+        87487479700 / 32700410799,
+    ),
+    (0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072),
+    (
+        0.0,
+        127303824393 / 49829197408,
+        -318862633887 / 49829197408,
+        701980252875 / 199316789632,
+    ),
+    (0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844),
+    (0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423),
+)
+
+_P = tuple(zip(*_P_ROWS, strict=True))  # columns: coefficients of x, x^2, x^3, x^4
+
+Vector = list[float]
+
+
+def _rms(x: Sequence[float]) -> float:
+    return math.sqrt(sum(v * v for v in x)) / len(x) ** 0.5
+
+
+def _dot(x: Sequence[float], coefficients: Sequence[float]) -> float:
+    """sum_j x[j] coefficients[j], added in order (over the shorter of the two)."""
+    return sum(map(mul, x, coefficients))
+
+
+class _Interpolant:
+    """The quartic dense output over one step [t_old, t_old + h]; ``K`` the stages, one list
+    per component."""
+
+    __slots__ = ("t_old", "h", "y_old", "Q")
+
+    def __init__(self, t_old: float, h: float, y_old: Vector, K: list[Vector]):
+        self.t_old, self.h, self.y_old = t_old, h, y_old
+        self.Q = [tuple(_dot(k, p) for p in _P) for k in K]
+
+    def __call__(self, t: float) -> Vector:
+        x = (t - self.t_old) / self.h
+        x2 = x * x
+        x3 = x2 * x
+        x4 = x3 * x
+        h = self.h
+        return [
+            h * (q0 * x + q1 * x2 + q2 * x3 + q3 * x4) + y0
+            for (q0, q1, q2, q3), y0 in zip(self.Q, self.y_old, strict=True)
+        ]
+
+
+class DenseSolution:
+    """The piecewise dense output of a run; at a step boundary the earlier step is used."""
+
+    def __init__(self, ts: list[float], interpolants: list[_Interpolant]):
+        self.ts, self.interpolants = ts, interpolants
+
+    def __call__(self, t: float) -> Vector:
+        i = bisect.bisect_left(self.ts, t)
+        return self.interpolants[min(max(i - 1, 0), len(self.interpolants) - 1)](t)
+
+
+class Result:
+    """``status`` 0 (reached t_bound), 1 (a terminal event) or -1 (failed, see ``message``);
+    ``t_events`` one list of times per event; ``sol`` the dense output; ``y`` the end state."""
+
+    def __init__(self, status, message, t_events, sol, y, nfev):
+        self.status, self.message, self.t_events = status, message, t_events
+        self.sol, self.y, self.nfev = sol, y, nfev
+
+
+def _initial_step(fun, t0, y0, f0, t_bound, rtol, atol) -> float:
+    interval = abs(t_bound - t0)
+    if interval == 0.0:
+        return 0.0
+    scale = [atol + abs(y) * rtol for y in y0]
+    d0 = _rms([y / s for y, s in zip(y0, scale, strict=True)])
+    d1 = _rms([f / s for f, s in zip(f0, scale, strict=True)])
+    h0 = 1e-6 if d0 < 1e-5 or d1 < 1e-5 else 0.01 * d0 / d1
+    h0 = min(h0, interval)
+    f1 = fun(t0 + h0, [y + h0 * f for y, f in zip(y0, f0, strict=True)])
+    d2 = _rms([(a - b) / s for a, b, s in zip(f1, f0, scale, strict=True)]) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / 5.0)
+    return min(100 * h0, h1, interval)
+
+
+class _Stepper:
+    """Forward-in-time RK45 steps with scipy's step-size control."""
+
+    def __init__(self, fun, t0: float, y0: Vector, t_bound: float, rtol: float, atol: float):
+        self.fun, self.t, self.y, self.t_bound = fun, t0, y0, t_bound
+        self.rtol, self.atol, self.n = rtol, atol, len(y0)
+        self.f = fun(t0, y0)
+        self.h_abs = _initial_step(fun, t0, y0, self.f, t_bound, rtol, atol)
+        self.nfev = 2
+        self.K: list[Vector] = []
+
+    def _try(self, h: float) -> tuple[Vector, Vector, float]:
+        """One step of size h: the new state, its derivative and the error norm."""
+        t, y, fun = self.t, self.y, self.fun
+        K = [[f] for f in self.f]  # the stages, one list per component
+        for c, a in zip(_C[1:], _A[1:], strict=True):
+            f = fun(t + c * h, [yi + _dot(k, a) * h for yi, k in zip(y, K, strict=True)])
+            for k, fi in zip(K, f, strict=True):
+                k.append(fi)
+        y_new = [yi + h * _dot(k, _B) for yi, k in zip(y, K, strict=True)]
+        f_new = fun(t + h, y_new)
+        for k, fi in zip(K, f_new, strict=True):
+            k.append(fi)
+        self.nfev += 6
+        self.K = K
+        error_norm = _rms(
+            [
+                _dot(k, _E) * h / (self.atol + max(abs(a), abs(b)) * self.rtol)
+                for k, a, b in zip(K, y, y_new, strict=True)
+            ]
+        )
+        return y_new, f_new, error_norm
+
+    def step(self) -> str | None:
+        """Advance one accepted step; returns an error message if the step became too small."""
+        t = self.t
+        min_step = 10 * abs(math.nextafter(t, math.inf) - t)
+        h_abs = max(self.h_abs, min_step)
+        rejected = False
+        while True:
+            if h_abs < min_step:
+                return "Required step size is less than spacing between numbers."
+            t_new = min(t + h_abs, self.t_bound)
+            h = t_new - t
+            h_abs = abs(h)
+            y_new, f_new, error_norm = self._try(h)
+            if error_norm < 1:
+                if error_norm == 0:
+                    factor = MAX_FACTOR
+                else:
+                    factor = min(MAX_FACTOR, SAFETY * error_norm**_ERROR_EXPONENT)
+                if rejected:
+                    factor = min(1, factor)
+                h_abs *= factor
+                break
+            h_abs *= max(MIN_FACTOR, SAFETY * error_norm**_ERROR_EXPONENT)
+            rejected = True
+        self.interpolant = _Interpolant(t, h, self.y, self.K)
+        self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
+        return None
+
+
+def _root(event, sol: _Interpolant, t_old: float, t: float) -> float:
+    """The zero of event(t, y(t)) within the step, to solve_ivp's tolerance (4 eps)."""
+    return brentq(lambda s: event(s, sol(s)), t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
+
+
+def solve(
+    fun: Callable[[float, Vector], Sequence[float]],
+    t_span: tuple[float, float],
+    y0: Sequence[float],
+    rtol: float,
+    atol: float,
+    events: Sequence[Callable] = (),
+) -> Result:
+    """Integrate dy/dt = fun(t, y) forward from t_span[0] until t_span[1] or the first zero of
+    an event function (each with a ``direction`` attribute as in solve_ivp; all terminal)."""
+    t0, t_bound = map(float, t_span)
+    if not t_bound > t0:
+        raise ValueError(f"t_span = {t_span!r} must run forward (t1 > t0)")
+    y0 = [float(y) for y in y0]
+    stepper = _Stepper(fun, t0, y0, t_bound, rtol, atol)
+    ts, interpolants = [t0], []
+    g = [event(t0, y0) for event in events]
+    t_events: list[list[float]] = [[] for _ in events]
+    status, message, y_end = None, "The solver successfully reached the end.", y0
+    while status is None:
+        error = stepper.step()
+        if error is not None:
+            return Result(-1, error, t_events, None, stepper.y, stepper.nfev)
+        t, y, sol = stepper.t, stepper.y, stepper.interpolant
+        if t - t_bound >= 0:
+            status = 0
+        interpolants.append(sol)
+        g_new = [event(t, y) for event in events]
+        roots = [
+            (_root(event, sol, stepper.t_old, t), i)
+            for i, (event, a, b) in enumerate(zip(events, g, g_new, strict=True))
+            if (event.direction >= 0 and a <= 0 <= b) or (event.direction <= 0 and a >= 0 >= b)
+        ]
+        if roots:
+            t_root, i = min(roots)
+            t_events[i].append(t_root)
+            status, message = 1, "A termination event occurred."
+            t, y = t_root, sol(t_root)
+        g = g_new
+        if len(ts) > 1 and ts[-1] == t:
+            interpolants.pop()
+        else:
+            ts.append(t)
+        y_end = y
+    return Result(
+        status or 0, message, t_events, DenseSolution(ts, interpolants), y_end, stepper.nfev
+    )
