@@ -77,29 +77,44 @@ def growth_law(scenario: Scenario, values: dict) -> GrowthLaw:
 
 def run(
     scenario: Scenario,
-    fmu_path: str | Path,
+    fmu_path: str | Path | None,
     progress: Callable[[float], None] | None = None,
     checkpoint: str | Path | None = None,
     resume: bool = False,
+    host: str = "fmu",
 ) -> RunResult:
     """Run a scenario through the FMU; ``progress(days_done)`` is called as time advances.
 
     With ``checkpoint`` the run saves its whole state (FMU state included) to that JSON file
     every ``CHECKPOINT_DAYS`` simulated days; with ``resume`` it continues from it, and the
-    result is identical to an uninterrupted run.
+    result is identical to an uninterrupted run. ``host="in-process"`` drives the FMU's slave
+    class directly, without FMI (``fmu_path`` is then not used): the same rows, the reference
+    for the FMI overhead (benchmarks/suite.py).
     """
     values = get_parameter_set(scenario.parameters).values() | scenario.overrides
-    host = FMUHost(fmu_path, instance_name=scenario.name)
+    fmu = _open_host(host, fmu_path, scenario.name)
     try:
-        r = _Run(scenario, values, host, progress)
+        r = _Run(scenario, values, fmu, progress)
         r.checkpoint = Path(checkpoint) if checkpoint else None
         if resume:
             r.load_checkpoint()
         else:
-            host.start(values)
+            fmu.start(values)
         return r.go()
     finally:
-        host.close()
+        fmu.close()
+
+
+def _open_host(kind: str, fmu_path: str | Path | None, name: str):
+    if kind == "fmu":
+        if fmu_path is None:
+            raise ValueError("host='fmu' needs the path of CMMGBladder.fmu")
+        return FMUHost(fmu_path, instance_name=name)
+    if kind == "in-process":
+        from .inprocess import InProcessHost  # imports pythonfmu only when asked for
+
+        return InProcessHost(instance_name=name)
+    raise ValueError(f"host = {kind!r} must be 'fmu' or 'in-process'")
 
 
 #: The master's own state that a checkpoint holds (besides the FMU's, the rows and traces).

@@ -126,6 +126,10 @@ class CMMGBladder(Fmi2Slave):
         self._initialized = False
         self._cycle: Micturition | None = None
         self._out: dict[str, float | int | bool] = {}
+        # Outputs are computed when first read after a change, not at every doStep: a host
+        # stepping at 10 ms reads a few of them, if any (issue 7, doStep within 3x a no-op's).
+        self._out_current = False
+        self._pending = True  # values set since the last _apply
         for var in VARIABLES:
             self._register(var)
         self._refresh_outputs()
@@ -136,7 +140,7 @@ class CMMGBladder(Fmi2Slave):
         causality = getattr(Fmi2Causality, var.causality)
         variability = getattr(Fmi2Variability, var.variability)
         if var.causality == "output":
-            getter, setter = (lambda n=var.name: self._out[n]), None
+            getter, setter = (lambda n=var.name: self._outputs()[n]), None
         else:
             getter = lambda n=var.name: self._values[n]  # noqa: E731
             setter = lambda value, v=var: self._set(v, value)  # noqa: E731
@@ -172,6 +176,7 @@ class CMMGBladder(Fmi2Slave):
                     f"(tried {value!r}); reset the FMU first"
                 )
             self._values[var.name] = value
+            self._pending = True
         except (ParameterError, TypeError, ValueError) as err:
             self._error(f"refused: {err}")
 
@@ -186,7 +191,7 @@ class CMMGBladder(Fmi2Slave):
         try:
             self._apply()
             self._initialized = True
-            self._refresh_outputs()
+            self._out_current = False
         except (ParameterError, InputsError) as err:
             self._error(f"cannot initialise: {err}")
         except Exception as err:  # noqa: BLE001 - never let an exception reach pythonfmu
@@ -209,7 +214,7 @@ class CMMGBladder(Fmi2Slave):
                 return True
             self._apply()
             self._cycle.advance(current_time + step_size)
-            self._refresh_outputs()
+            self._out_current = False
         except (ParameterError, InputsError) as err:
             self._error(f"doStep at t = {current_time} s refused: {err}")
         except Exception as err:  # noqa: BLE001 - a solver failure must not kill the host
@@ -219,7 +224,8 @@ class CMMGBladder(Fmi2Slave):
     # ----------------------------------------------------------------- model
     def _apply(self) -> None:
         """Hand changed parameters and inputs to the cycle (after checking them)."""
-        if self._applied == self._values and self._cycle is not None:
+        if self._cycle is not None and (not self._pending or self._applied == self._values):
+            self._pending = False
             return
         check_parameters(self._values)
         if self._cycle is None:
@@ -231,6 +237,7 @@ class CMMGBladder(Fmi2Slave):
                 settings_from_values(self._values),
             )
         self._applied = dict(self._values)
+        self._pending = False
 
     def _make_cycle(self, v: dict) -> Micturition:
         return Micturition(
@@ -241,7 +248,13 @@ class CMMGBladder(Fmi2Slave):
             t_start=getattr(self, "_start_time", 0.0),
         )
 
+    def _outputs(self) -> dict:
+        if not self._out_current:
+            self._refresh_outputs()
+        return self._out
+
     def _refresh_outputs(self) -> None:
+        self._out_current = True  # also when refused below: the error is logged once a step
         if self._cycle is None:
             self._out = self._initial_outputs()
             return
@@ -356,6 +369,7 @@ class CMMGBladder(Fmi2Slave):
                 # ``values`` are applied by the next doStep, as in the original run.
                 self._cycle = self._make_cycle(self._applied)
                 self._cycle.set_state(state["cycle"])
+            self._pending = True
             self._refresh_outputs()
         except Exception as err:  # noqa: BLE001
             self._error(f"setFMUstate refused: the state is not one of this FMU's: {err}")

@@ -1,0 +1,105 @@
+"""The FMU's slave class driven directly in this process, without FMI: the reference for the
+FMI overhead (issue 7) and a way to run the master without building an FMU.
+
+``InProcessHost`` has ``FMUHost``'s interface and calls the same ``CMMGBladder`` methods that
+pythonfmu's binary calls behind fmpy, so a run gives the same rows as through the FMU (a test
+checks it). A call after which the slave logged at error status raises fmpy's
+``FMICallException``, as the FMU's fmi2Error makes fmpy do.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from fmpy.fmi1 import FMICallException
+from pythonfmu.enums import Fmi2Status
+
+from .fmu.bladder_slave import CMMGBladder
+
+_ERROR = 3  # fmi2Error
+
+
+class InProcessHost:
+    """One ``CMMGBladder`` instance, accessed by variable name like ``FMUHost``."""
+
+    def __init__(self, instance_name: str = "cmmg"):
+        self.slave = CMMGBladder(instance_name=instance_name)
+        self._vr = {v.name: vr for vr, v in self.slave.vars.items()}
+        self._type = {v.name: type(v).__name__ for v in self.slave.vars.values()}
+        self.t = 0.0
+
+    def _check(self, function: str) -> None:
+        """Raise if the slave logged an error during the last call (the queue is emptied, as
+        pythonfmu's binary empties it after each call)."""
+        queue, self.slave.log_queue = self.slave.log_queue, []
+        errors = [m for m in queue if m.status.value >= Fmi2Status.error.value]
+        if errors:
+            raise FMICallException(function, _ERROR) from RuntimeError(
+                "; ".join(m.msg for m in errors)
+            )
+
+    def start(self, values: dict[str, float | bool], start_time: float = 0.0) -> None:
+        """Set parameters and inputs in initialisation mode and enter step mode."""
+        self.slave.setup_experiment(start_time)
+        self.slave.enter_initialization_mode()
+        self.set(values)
+        self.slave.exit_initialization_mode()
+        self._check("fmi2ExitInitializationMode")
+        self.t = start_time
+
+    def set(self, values: dict[str, float | bool]) -> None:
+        """Set variables by name (Real and Boolean)."""
+        reals = {k: float(v) for k, v in values.items() if self._type[k] == "Real"}
+        bools = {k: bool(v) for k, v in values.items() if self._type[k] == "Boolean"}
+        if reals:
+            self.slave.set_real([self._vr[k] for k in reals], list(reals.values()))
+        if bools:
+            self.slave.set_boolean([self._vr[k] for k in bools], list(bools.values()))
+        self._check("fmi2SetReal")
+
+    def get(self, names: Iterable[str]) -> dict[str, float]:
+        """Values of Real variables by name."""
+        names = list(names)
+        values = self.slave.get_real([self._vr[n] for n in names])
+        self._check("fmi2GetReal")
+        return dict(zip(names, values, strict=True))
+
+    def get_int(self, name: str) -> int:
+        value = self.slave.get_integer([self._vr[name]])[0]
+        self._check("fmi2GetInteger")
+        return value
+
+    def get_bool(self, name: str) -> bool:
+        value = self.slave.get_boolean([self._vr[name]])[0]
+        self._check("fmi2GetBoolean")
+        return bool(value)
+
+    def step(self, h: float) -> None:
+        self.slave.do_step(self.t, h)
+        self._check("fmi2DoStep")
+        self.t += h
+
+    def save(self):
+        """A saved state (time included); ``free_state`` is a no-op kept for the interface."""
+        return self.slave._get_fmu_state(), self.t
+
+    def restore(self, saved) -> None:
+        state, self.t = saved
+        self.slave._set_fmu_state(state)
+        self._check("fmi2SetFMUstate")
+
+    def free_state(self, saved) -> None:
+        pass
+
+    def serialize(self) -> bytes:
+        """The slave's whole state as bytes (what fmi2SerializeFMUstate holds)."""
+        return self.slave._fmu_state_to_bytes(self.slave._get_fmu_state())
+
+    def deserialize(self, data: bytes, t: float) -> None:
+        """Restore a state from ``serialize`` (the host's time is ``t``)."""
+        self.slave._set_fmu_state(self.slave._fmu_state_from_bytes(data))
+        self._check("fmi2SetFMUstate")
+        self.t = t
+
+    def close(self) -> None:
+        self.slave.terminate()
