@@ -55,17 +55,13 @@ _P_ROWS = (
 )
 
 _P = tuple(zip(*_P_ROWS, strict=True))  # columns: coefficients of x, x^2, x^3, x^4
+# Stage combinations are sum(map(mul, stages, coefficients)) (inlined: this is the hot path).
 
 Vector = list[float]
 
 
 def _rms(x: Sequence[float]) -> float:
     return math.sqrt(sum(v * v for v in x)) / len(x) ** 0.5
-
-
-def _dot(x: Sequence[float], coefficients: Sequence[float]) -> float:
-    """sum_j x[j] coefficients[j], added in order (over the shorter of the two)."""
-    return sum(map(mul, x, coefficients))
 
 
 class _Interpolant:
@@ -76,7 +72,7 @@ class _Interpolant:
 
     def __init__(self, t_old: float, h: float, y_old: Vector, K: list[Vector]):
         self.t_old, self.h, self.y_old = t_old, h, y_old
-        self.Q = [tuple(_dot(k, p) for p in _P) for k in K]
+        self.Q = [tuple(sum(map(mul, k, p)) for p in _P) for k in K]
 
     def __call__(self, t: float) -> Vector:
         x = (t - self.t_old) / self.h
@@ -144,10 +140,10 @@ class _Stepper:
         t, y, fun = self.t, self.y, self.fun
         K = [[f] for f in self.f]  # the stages, one list per component
         for c, a in zip(_C[1:], _A[1:], strict=True):
-            f = fun(t + c * h, [yi + _dot(k, a) * h for yi, k in zip(y, K, strict=True)])
+            f = fun(t + c * h, [yi + sum(map(mul, k, a)) * h for yi, k in zip(y, K, strict=True)])
             for k, fi in zip(K, f, strict=True):
                 k.append(fi)
-        y_new = [yi + h * _dot(k, _B) for yi, k in zip(y, K, strict=True)]
+        y_new = [yi + h * sum(map(mul, k, _B)) for yi, k in zip(y, K, strict=True)]
         f_new = fun(t + h, y_new)
         for k, fi in zip(K, f_new, strict=True):
             k.append(fi)
@@ -155,11 +151,15 @@ class _Stepper:
         self.K = K
         error_norm = _rms(
             [
-                _dot(k, _E) * h / (self.atol + max(abs(a), abs(b)) * self.rtol)
+                sum(map(mul, k, _E)) * h / (self.atol + max(abs(a), abs(b)) * self.rtol)
                 for k, a, b in zip(K, y, y_new, strict=True)
             ]
         )
         return y_new, f_new, error_norm
+
+    def interpolant(self) -> _Interpolant:
+        """The dense output over the last accepted step."""
+        return _Interpolant(self.t_old, self.t - self.t_old, self.y_old, self.K)
 
     def step(self) -> str | None:
         """Advance one accepted step; returns an error message if the step became too small."""
@@ -185,7 +185,7 @@ class _Stepper:
                 break
             h_abs *= max(MIN_FACTOR, SAFETY * error_norm**_ERROR_EXPONENT)
             rejected = True
-        self.interpolant = _Interpolant(t, h, self.y, self.K)
+        self.y_old = self.y
         self.t_old, self.t, self.y, self.h_abs, self.f = t, t_new, y_new, h_abs, f_new
         return None
 
@@ -202,9 +202,11 @@ def solve(
     rtol: float,
     atol: float,
     events: Sequence[Callable] = (),
+    dense_output: bool = True,
 ) -> Result:
     """Integrate dy/dt = fun(t, y) forward from t_span[0] until t_span[1] or the first zero of
-    an event function (each with a ``direction`` attribute as in solve_ivp; all terminal)."""
+    an event function (each with a ``direction`` attribute as in solve_ivp; all terminal).
+    Without ``dense_output`` the result's ``sol`` is None."""
     t0, t_bound = map(float, t_span)
     if not t_bound > t0:
         raise ValueError(f"t_span = {t_span!r} must run forward (t1 > t0)")
@@ -218,10 +220,12 @@ def solve(
         error = stepper.step()
         if error is not None:
             return Result(-1, error, t_events, None, stepper.y, stepper.nfev)
-        t, y, sol = stepper.t, stepper.y, stepper.interpolant
+        t, y = stepper.t, stepper.y
         if t - t_bound >= 0:
             status = 0
-        interpolants.append(sol)
+        sol = stepper.interpolant() if dense_output or events else None
+        if dense_output:
+            interpolants.append(sol)
         g_new = [event(t, y) for event in events]
         roots = [
             (_root(event, sol, stepper.t_old, t), i)
@@ -234,11 +238,11 @@ def solve(
             status, message = 1, "A termination event occurred."
             t, y = t_root, sol(t_root)
         g = g_new
-        if len(ts) > 1 and ts[-1] == t:
-            interpolants.pop()
+        if len(ts) > 1 and ts[-1] == t:  # an event at the step's start: drop the step
+            if dense_output:
+                interpolants.pop()
         else:
             ts.append(t)
         y_end = y
-    return Result(
-        status or 0, message, t_events, DenseSolution(ts, interpolants), y_end, stepper.nfev
-    )
+    dense = DenseSolution(ts, interpolants) if dense_output else None
+    return Result(status or 0, message, t_events, dense, y_end, stepper.nfev)

@@ -4,16 +4,15 @@ The G&R state is the collagen recruitment stretches of each layer, the SMC recru
 lambda_Rm and the SMC mass density m_smc. Between two updates (one void cycle, or one step of
 the leaky phase) the drivers are frozen at their values in the voiding configuration kappa_F
 (the onset of the last void, or the leaky state) and the laws are integrated exactly over the
-interval with solve_ivp. ``tau`` is measured in the unit of the rates (``GrowthLaw.time_unit``
-seconds per unit).
+interval with RK45 (physics/dopri.py). ``tau`` is measured in the unit of the rates
+(``GrowthLaw.time_unit`` seconds per unit).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from scipy.integrate import solve_ivp
-
+from . import dopri
 from .membrane import LAYER_NAMES
 
 GROWTH_LAWS = ("GF1", "GF2", "GF3")
@@ -139,17 +138,17 @@ def evolve(
     if dtau <= 0.0:
         return state
     signal = growth_signal(law, drivers, reference)
-    sol = solve_ivp(
+    sol = dopri.solve(
         lambda _t, y: rates(y, law, drivers, signal),
         (0.0, dtau),
         state.as_vector(),
-        method="RK45",
         rtol=rtol,
         atol=rtol,
+        dense_output=False,
     )
-    if not sol.success:
+    if sol.status < 0:
         raise RuntimeError(f"G&R integration failed over dtau = {dtau}: {sol.message}")
-    return GRState.from_vector(sol.y[:, -1])
+    return GRState.from_vector(sol.y)
 
 
 def initial_state(

@@ -102,7 +102,8 @@ class Bladder:
         """Thickness-weighted passive Cauchy stress in Pa (bracket of Eq. 23 without SMC)."""
         sigma = neo_hookean_stress(lam, self.k_nc, self.k_nc_factor, self.membrane_folding)
         for r, a, pieces, scale in self._collagen:
-            sigma += r * ensemble_stress(lam, a, pieces, scale)
+            if lam > a:  # a layer's fibres carry nothing until the first is recruited
+                sigma += r * ensemble_stress(lam, a, pieces, scale)
         return sigma
 
     def passive_pressure(self, lam: float) -> float:

@@ -1,0 +1,307 @@
+"""The benchmark suite of issue 7, in one run: medians (and min/max) of repeated measurements.
+
+    python benchmarks/suite.py [--repeats 7] [--out results/benchmarks.json]
+
+What it measures (wall-clock; the process CPU time is reported next to it, because on a shared
+machine it is the steadier of the two):
+  noop doStep          one doStep of a pythonfmu slave that does nothing (benchmarks/noop_slave.py),
+                       through fmpy: the floor of any pythonfmu FMU
+  fill / void doStep   one 10 ms doStep of CMMGBladder.fmu while filling / while voiding
+  void doStep + get    the same with P, Q and V read after each step (what a plotting host does)
+  sham cycle           one whole sham cycle (fill, void, relax) in one doStep, and in-process
+  boo_gf1              the full G&R run of scenarios/boo_gf1.toml through the FMU and in-process
+                       (master.run(..., host="in-process"): the same rows without FMI)
+  sweep                samples/s of a small sweep on 1 and 2 Dask workers, if cmmg_fmu.sweep
+                       provides ``benchmark_sweep`` (see ``sweep_throughput``)
+and the ratios of issue 7's targets: void doStep / noop doStep (< 3), boo_gf1 FMU time (< 1 s),
+FMU / in-process (< 1.5), sweep 2 workers / 1 worker (>= 1.7).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import statistics
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import replace
+from pathlib import Path
+
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+from pythonfmu.builder import FmuBuilder
+
+from cmmg_fmu import master, scenario
+from cmmg_fmu.parameters import bladder_from_values, get, inputs_from_values, settings_from_values
+from cmmg_fmu.physics.micturition import VOIDING, Micturition
+from fmu_build import build_fmu
+
+ROOT = Path(__file__).resolve().parents[1]
+STEP = 0.01  # s, the fine host step of the doStep benchmarks
+STEPS = 500  # doSteps per measurement (5 s: inside the sham void, which lasts 12 s)
+SHAM_CYCLE_END = 87000.0  # s: the first sham trigger is at 86400 s, its void ends ~13 s later
+
+Timing = tuple[float, float]  # (wall s, CPU s) of one measurement
+
+
+def measure(fn: Callable[[], Timing], repeats: int, per: int = 1) -> dict:
+    """Run ``fn`` once to warm up, then ``repeats`` times; seconds per ``per`` operations."""
+    fn()
+    wall, cpu = zip(*(fn() for _ in range(repeats)), strict=True)
+    return {
+        "median": statistics.median(wall) / per,
+        "min": min(wall) / per,
+        "max": max(wall) / per,
+        "cpu_median": statistics.median(cpu) / per,
+        "repeats": repeats,
+        "per": per,
+    }
+
+
+def _clock(fn: Callable[[], object]) -> Timing:
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - w, time.process_time() - c
+
+
+class Slave:
+    """An instantiated, initialised FMU on fmpy's FMU2Slave, with its value references."""
+
+    def __init__(self, fmu: Path, unzip_root: Path):
+        md = read_model_description(str(fmu))
+        self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        unzip = extract(str(fmu), unzipdir=str(unzip_root / md.coSimulation.modelIdentifier))
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzip,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="bench",
+        )
+        self.fmu.instantiate()
+        self.fmu.setupExperiment(startTime=0.0)
+        self.fmu.enterInitializationMode()
+        self.fmu.exitInitializationMode()
+        self.t = 0.0
+
+    def steps(self, n: int, h: float = STEP, read: list[str] | None = None) -> None:
+        vrs = [self.vr[name] for name in read or []]
+        do_step, get_real, t = self.fmu.doStep, self.fmu.getReal, self.t
+        for _ in range(n):
+            do_step(t, h)
+            t += h
+            if vrs:
+                get_real(vrs)
+        self.t = t
+
+    def phase(self) -> int:
+        return self.fmu.getInteger([self.vr["phase"]])[0]
+
+    def save(self):
+        return self.fmu.getFMUstate(), self.t
+
+    def restore(self, saved) -> None:
+        state, self.t = saved
+        self.fmu.setFMUstate(state)
+
+
+def bench_noop(noop: Slave, repeats: int) -> dict:
+    return measure(lambda: _clock(lambda: noop.steps(STEPS)), repeats, STEPS)
+
+
+def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
+    """10 ms doSteps from a saved state in the filling phase and one at the start of flow."""
+    start = bladder.save()
+    bladder.steps(1, 1000.0)
+    filling = bladder.save()
+    bladder.steps(1, 86390.0 - bladder.t)
+    while bladder.phase() != VOIDING:
+        bladder.steps(1)
+    voiding = bladder.save()
+
+    def run(saved, read=None, phase=None) -> Timing:
+        bladder.restore(saved)
+        timing = _clock(lambda: bladder.steps(STEPS, read=read))
+        if phase is not None and bladder.phase() != phase:
+            raise RuntimeError(f"the benchmark left phase {phase}: now {bladder.phase()}")
+        return timing
+
+    def cycle() -> Timing:
+        bladder.restore(start)
+        timing = _clock(lambda: bladder.steps(1, SHAM_CYCLE_END))
+        if bladder.fmu.getInteger([bladder.vr["cycle_count"]])[0] != 1:
+            raise RuntimeError("the sham cycle benchmark did not complete one void")
+        return timing
+
+    return {
+        "fill doStep (10 ms)": measure(lambda: run(filling, phase=0), repeats, STEPS),
+        "void doStep (10 ms)": measure(lambda: run(voiding, phase=VOIDING), repeats, STEPS),
+        "void doStep + get P,Q,V": measure(
+            lambda: run(voiding, read=["P", "Q", "V"], phase=VOIDING), repeats, STEPS
+        ),
+        "sham cycle, 1 doStep (FMU)": measure(cycle, repeats),
+    }
+
+
+def bench_sham_inprocess(repeats: int) -> dict:
+    v = get("sham").values()
+
+    def cycle() -> None:
+        c = Micturition(
+            bladder_from_values(v),
+            inputs_from_values(v),
+            settings_from_values(v),
+            V_start=v["V_start"],
+        )
+        c.advance(SHAM_CYCLE_END)
+        if c.state.cycle_count != 1:
+            raise RuntimeError("the in-process sham cycle did not complete one void")
+
+    return measure(lambda: _clock(cycle), repeats)
+
+
+def bench_boo(fmu: Path, repeats: int) -> dict[str, dict]:
+    """The full boo_gf1 run through the FMU and in-process, interleaved (same machine load)."""
+    sc = replace(scenario.load(ROOT / "scenarios" / "boo_gf1.toml"), trace_days=[], figures=False)
+    rows: dict[str, list] = {}
+
+    def run(host: str) -> Timing:
+        result: list = []
+        timing = _clock(lambda: result.append(master.run(sc, fmu, host=host).rows))
+        rows[host] = result[0]
+        return timing
+
+    timings: dict[str, list[Timing]] = {"fmu": [], "in-process": []}
+    run("fmu"), run("in-process")  # warm-up
+    for _ in range(repeats):
+        for host in timings:
+            timings[host].append(run(host))
+    if rows["fmu"] != rows["in-process"]:
+        raise RuntimeError("boo_gf1 gives different rows through the FMU and in-process")
+    out = {}
+    for host, ts in timings.items():
+        wall, cpu = zip(*ts, strict=True)
+        out[f"boo_gf1 ({host})"] = {
+            "median": statistics.median(wall),
+            "min": min(wall),
+            "max": max(wall),
+            "cpu_median": statistics.median(cpu),
+            "repeats": repeats,
+            "per": 1,
+            "rows": len(rows[host]),
+        }
+    return out
+
+
+def sweep_throughput(fmu: Path) -> dict[str, dict] | None:
+    """Samples/s on 1 and 2 Dask workers, through ``cmmg_fmu.sweep.benchmark_sweep``.
+
+    The hook for the sweep of issue 7 (branch ``sweep``): it runs when ``cmmg_fmu.sweep`` is
+    importable and has ``benchmark_sweep(fmu_path, workers) -> (samples, seconds)``, which runs
+    a small sweep on a LocalCluster of ``workers`` processes. Returns None otherwise.
+    """
+    try:
+        sweep = importlib.import_module("cmmg_fmu.sweep")
+    except ImportError:
+        return None
+    run = getattr(sweep, "benchmark_sweep", None)
+    if run is None:
+        return None
+    out = {}
+    for workers in (1, 2):
+        samples, seconds = run(fmu, workers)
+        out[f"sweep, {workers} worker(s)"] = {"samples": samples, "seconds": seconds}
+        out[f"sweep, {workers} worker(s)"]["samples_per_s"] = samples / seconds
+    return out
+
+
+def machine() -> dict:
+    model = next(
+        (
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        ),
+        platform.processor(),
+    )
+    return {
+        "cpu": model,
+        "cores": os.cpu_count(),
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "load_average_before": os.getloadavg(),
+    }
+
+
+def ratios(results: dict) -> dict:
+    def r(a: str, b: str, key: str) -> float:
+        return results[a][key] / results[b][key]
+
+    out = {}
+    for key in ("median", "cpu_median"):
+        out[f"void doStep / noop doStep ({key})"] = r("void doStep (10 ms)", "noop doStep", key)
+        out[f"void doStep + get / noop doStep ({key})"] = r(
+            "void doStep + get P,Q,V", "noop doStep", key
+        )
+        out[f"boo_gf1 FMU / in-process ({key})"] = r("boo_gf1 (fmu)", "boo_gf1 (in-process)", key)
+    if "sweep, 1 worker(s)" in results:
+        out["sweep 2 workers / 1 worker"] = r(
+            "sweep, 2 worker(s)", "sweep, 1 worker(s)", "samples_per_s"
+        )
+    return out
+
+
+def print_table(results: dict, ratio: dict, info: dict) -> None:
+    print(f"machine: {info['cpu']}, {info['cores']} cores, Python {info['python']}")
+    print(
+        f"load average before/after: {info['load_average_before']} / {info['load_average_after']}"
+    )
+    print(f"{'benchmark':<30} {'median':>11} {'min':>11} {'max':>11} {'CPU median':>11}")
+    for name, r in results.items():
+        if "median" not in r:
+            print(
+                f"{name:<30} {r['samples_per_s']:8.3f} samples/s ({r['samples']} in {r['seconds']:.1f} s)"
+            )
+            continue
+        unit, scale = ("us", 1e6) if r["median"] < 1e-3 else ("s", 1.0)
+        cells = " ".join(
+            f"{r[k] * scale:8.2f} {unit:<2}" for k in ("median", "min", "max", "cpu_median")
+        )
+        print(f"{name:<30} {cells}")
+    for name, value in ratio.items():
+        print(f"{name:<52} {value:8.2f}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--out", help="write the results as JSON to this file")
+    args = parser.parse_args()
+    info = machine()
+    with tempfile.TemporaryDirectory(prefix="cmmg_bench_") as tmp:
+        tmp = Path(tmp)
+        fmu = build_fmu(tmp / "fmu")
+        noop_fmu = Path(FmuBuilder.build_FMU(Path(__file__).with_name("noop_slave.py"), dest=tmp))
+        results = {"noop doStep": bench_noop(Slave(noop_fmu, tmp), args.repeats)}
+        results |= bench_bladder_steps(Slave(fmu, tmp), args.repeats)
+        results["sham cycle (in-process)"] = bench_sham_inprocess(args.repeats)
+        results |= bench_boo(fmu, max(3, args.repeats // 2))
+        results |= sweep_throughput(fmu) or {}
+    info["load_average_after"] = os.getloadavg()
+    ratio = ratios(results)
+    print_table(results, ratio, info)
+    if "sweep, 1 worker(s)" not in results:
+        print("sweep: cmmg_fmu.sweep.benchmark_sweep not available; not measured")
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(
+            json.dumps({"machine": info, "results": results, "ratios": ratio}, indent=2)
+        )
+
+
+if __name__ == "__main__":
+    main()
