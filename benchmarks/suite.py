@@ -263,9 +263,8 @@ def print_table(results: dict, ratio: dict, info: dict) -> None:
     print(f"{'benchmark':<30} {'median':>11} {'min':>11} {'max':>11} {'CPU median':>11}")
     for name, r in results.items():
         if "median" not in r:
-            print(
-                f"{name:<30} {r['samples_per_s']:8.3f} samples/s ({r['samples']} in {r['seconds']:.1f} s)"
-            )
+            rate = f"{r['samples_per_s']:8.3f} samples/s"
+            print(f"{name:<30} {rate} ({r['samples']} samples in {r['seconds']:.1f} s)")
             continue
         unit, scale = ("us", 1e6) if r["median"] < 1e-3 else ("s", 1.0)
         cells = " ".join(

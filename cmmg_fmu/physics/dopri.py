@@ -1,12 +1,15 @@
 """Dormand-Prince 5(4) with dense output and terminal events, on plain Python floats.
 
-The same method, step-size control, initial step, quartic dense output and event location as
+The method, step-size control, initial step, quartic dense output and event location of
 ``scipy.integrate.solve_ivp(method="RK45", dense_output=True, events=...)`` (Dormand & Prince
 1980, J. Comput. Appl. Math. 6:19; dense output Shampine 1986, Math. Comp. 46:135; initial step
-Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.4), so results agree with scipy's to rounding
-(tests/test_dopri.py compares them). Why not scipy itself: the cycle's ODE has two states, and
-solve_ivp's per-step numpy work (~50 us a step, ~10 us a dense-output evaluation) was ~3/4 of a
-G&R run (docs/model.md, decision on the integrator). Only terminal events are supported, which
+Hairer, Norsett & Wanner, Solving ODEs I, Sec. II.4), written for a handful of states. Why not
+scipy itself: the cycle's ODE has two states, and solve_ivp's per-step numpy work (~50 us a
+step, ~10 us a dense-output evaluation) was ~3/4 of a G&R run (docs/model.md, "The cycle's
+integrator").
+The results agree with scipy's within the tolerance, not to rounding: the error estimate is a
+sum that cancels to ~1e-6 of its terms, so the order of summation (numpy's BLAS or ours) moves
+step sizes at the 1e-6 level (tests/test_dopri.py). Only terminal events are supported, which
 is all the cycle uses.
 """
 

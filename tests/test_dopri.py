@@ -1,0 +1,82 @@
+"""The cycle's RK45 (cmmg_fmu/physics/dopri.py) against scipy's solve_ivp, the method it
+reproduces, and against exact solutions."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from scipy.integrate import solve_ivp
+
+from cmmg_fmu.parameters import bladder_from_values, get, inputs_from_values, settings_from_values
+from cmmg_fmu.physics import dopri, micturition
+from cmmg_fmu.physics.micturition import Micturition
+
+
+def oscillator(t, y):
+    """A damped, driven oscillator: smooth, two states, steps of varying size."""
+    return [y[1], -0.3 * y[1] - 4.0 * y[0] + math.sin(1.7 * t)]
+
+
+def test_steps_dense_output_and_events_match_scipy_rk45():
+    def crossing(t, y):
+        return y[0] + 0.2
+
+    crossing.direction = -1
+    ours = dopri.solve(
+        oscillator, (0.0, 30.0), [1.0, 0.0], rtol=1e-8, atol=1e-11, events=[crossing]
+    )
+    crossing.terminal = True
+    ref = solve_ivp(
+        oscillator, (0.0, 30.0), [1.0, 0.0], method="RK45", rtol=1e-8, atol=1e-11,
+        events=[crossing], dense_output=True,
+    )  # fmt: skip
+    assert ours.status == ref.status == 1
+    # The same method and step-size control: the same number of steps. Not the same steps to
+    # rounding: the error estimate is a sum of stage terms that cancel to ~1e-6 of their size,
+    # so the summation order (numpy's BLAS against Python's) moves step sizes by ~1e-6 and the
+    # solutions apart within the tolerance.
+    assert len(ours.sol.ts) == len(ref.t)
+    t_event = ref.t_events[0][0]
+    assert 0.5 < t_event < 30.0
+    assert ours.t_events[0][0] == pytest.approx(t_event, rel=1e-8)
+    for t in (0.013, 0.25 * t_event, 0.8 * t_event, t_event):
+        assert ours.sol(t) == pytest.approx(list(ref.sol(t)), rel=1e-7, abs=1e-9)
+
+
+def test_exact_solution_to_the_tolerance_without_dense_output():
+    sol = dopri.solve(lambda t, y: [-y[0], 2.0 * t], (0.0, 5.0), [1.0, 0.0], 1e-10, 1e-10,
+                      dense_output=False)  # fmt: skip
+    assert sol.status == 0 and sol.sol is None
+    assert sol.y[0] == pytest.approx(math.exp(-5.0), rel=1e-8)
+    assert sol.y[1] == pytest.approx(25.0, rel=1e-10)
+
+
+def test_backward_span_is_refused():
+    with pytest.raises(ValueError, match="t_span"):
+        dopri.solve(oscillator, (1.0, 1.0), [0.0, 0.0], 1e-8, 1e-11)
+
+
+def _sham_void() -> dict:
+    v = get("sham").values()
+    c = Micturition(
+        bladder_from_values(v), inputs_from_values(v), settings_from_values(v), V_start=v["V_start"]
+    )
+    c.advance(87000.0)
+    assert c.state.cycle_count == 1
+    return c.state.last
+
+
+def test_sham_void_metrics_match_the_cycle_on_scipy_solve_ivp(monkeypatch):
+    ours = _sham_void()
+
+    def scipy_solve(fun, t_span, y0, rtol, atol, events=()):
+        return solve_ivp(fun, t_span, y0, method="RK45", rtol=rtol, atol=atol,
+                         events=list(events) or None, dense_output=True)  # fmt: skip
+
+    monkeypatch.setattr(micturition.dopri, "solve", scipy_solve)
+    ref = _sham_void()
+    # The flow-peak event is a central difference of P (h = 1e-6 lambda), which turns
+    # rounding-level differences into ~1e-10 relative ones; 1e-8 is the integrator's rtol.
+    for key, value in ref.items():
+        assert ours[key] == pytest.approx(value, rel=1e-8, abs=1e-18), key
