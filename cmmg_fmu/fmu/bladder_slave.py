@@ -268,11 +268,11 @@ class CMMGBladder(Fmi2Slave):
             armed=state.armed,
             t_next_event=min(self._cycle.next_event_time(), NO_EVENT),
         )
-        bad = [k for k, v in out.items() if isinstance(v, float) and not math.isfinite(v)]
-        if bad:
-            self._error(f"outputs not finite at t = {state.t} s: {', '.join(bad)}; kept previous")
+        if all(map(math.isfinite, out.values())):  # ints and bools are finite
+            self._out = out
             return
-        self._out = out
+        bad = ", ".join(k for k, v in out.items() if not math.isfinite(v))
+        self._error(f"outputs not finite at t = {state.t} s: {bad}; kept previous")
 
     def _initial_outputs(self) -> dict:
         """Outputs before initialisation: the start state computed without a cycle."""
