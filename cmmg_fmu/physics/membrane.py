@@ -127,8 +127,23 @@ class Bladder:
         return self._geometry / lam**3 * sigma
 
     def pressure(self, lam: float, stimulus: float = 0.0) -> float:
-        """Total transmural pressure in Pa (Eqs. 23 and 25)."""
-        return self.passive_pressure(lam) + self.active_pressure(lam, stimulus)
+        """Total transmural pressure in Pa (Eqs. 23 and 25): passive_pressure + active_pressure,
+        written out because it is the integrator's right-hand side."""
+        if lam <= 0.0:
+            return 0.0
+        geometry = self._geometry / lam**3
+        passive = geometry * self.passive_stress(lam)
+        if stimulus <= 0.0:
+            return passive
+        sigma = active_stress(
+            lam / self.lambda_Rm,
+            stimulus,
+            self.m_smc,
+            self.k_act,
+            self.lambda_m_min,
+            self.lambda_m_max,
+        )
+        return passive + geometry * sigma
 
     def trigger_volume(self) -> float:
         """Volume in m3 at which the SMC stretch reaches lambda_m,h (the void trigger)."""

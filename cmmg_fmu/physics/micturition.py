@@ -376,8 +376,9 @@ class Micturition:
             lo = hi
         return None
 
-    def _events(self) -> list:
-        """Terminal event functions of the current phase, each with a ``name`` attribute."""
+    def _events(self, pressure) -> list:
+        """Terminal event functions of the current phase, each with a ``name`` attribute;
+        ``pressure(tau, V)`` is the segment's ``_pressure``."""
         s, st, b = self.state, self.settings, self.bladder
         scale, P_c = b.V_0, self.inputs.P_c
         events = []
@@ -387,7 +388,7 @@ class Micturition:
             events.append(fun)
 
         def excess(tau, y):
-            return self._pressure(tau, y[0] * scale) - P_c
+            return pressure(tau, y[0] * scale) - P_c
 
         if st.external_stimulus:
             add("flow_start", excess, 1)
@@ -414,15 +415,18 @@ class Micturition:
         s, st = self.state, self.settings
         scale, q_in, tau0, V_out0 = self.bladder.V_0, self.inputs.Q_in, s.tau0, s.V_out0
 
+        pressure = self._segment_pressure()
+        P_c, alpha = self.inputs.P_c, self.inputs.alpha
+
         def rhs(tau, y):
-            Q = self._flow(self._pressure(tau, y[0] * scale))
+            Q = linear_urethra_flow(pressure(tau, y[0] * scale), P_c, alpha)
             return [(q_in - Q) / scale, Q / scale]
 
         tau_stop, event = self._horizon()
         if tau_stop <= tau0:
             V0 = s.V0
             return _Segment(tau0, tau0, event, lambda tau: (V0, V_out0))
-        events = self._events()
+        events = self._events(pressure)
         sol = dopri.solve(
             rhs,
             (tau0, tau_stop),
@@ -450,6 +454,22 @@ class Micturition:
             return max(float(y[0]) * scale, 0.0), V_out0 + float(y[1]) * scale
 
         return _Segment(tau0, tau_stop, event, evaluate)
+
+    def _segment_pressure(self):
+        """``_pressure`` for the segment being built, with the lookups bound once (the hot
+        path) and its last value remembered: the events are evaluated at the end of a step,
+        where its last stage evaluated the right-hand side."""
+        pressure, stretch, stimulus = self.bladder.pressure, self.bladder.stretch, self._stimulus
+        last = [math.nan, math.nan, 0.0]  # tau, V, P
+
+        def segment_pressure(tau: float, V: float) -> float:
+            if tau == last[0] and V == last[1]:
+                return last[2]
+            P = pressure(stretch(V), stimulus(tau))
+            last[:] = tau, V, P
+            return P
+
+        return segment_pressure
 
     def _horizon(self) -> tuple[float, str]:
         """Local end time and event name of a segment that meets no other event."""
