@@ -11,8 +11,8 @@ machine it is the steadier of the two):
   sham cycle           one whole sham cycle (fill, void, relax) in one doStep, and in-process
   boo_gf1              the full G&R run of scenarios/boo_gf1.toml through the FMU and in-process
                        (master.run(..., host="in-process"): the same rows without FMI)
-  sweep                samples/s of a small sweep on 1 and 2 Dask workers, if cmmg_fmu.sweep
-                       provides ``benchmark_sweep`` (see ``sweep_throughput``)
+  sweep                samples/s of scenarios/sweeps/coarse_sobol.toml (64 samples of 30 days)
+                       on 1 and 2 Dask workers, when ``cmmg sweep`` is there (``sweep_throughput``)
 and the ratios of issue 7's targets: void doStep / noop doStep (< 3), boo_gf1 FMU time (< 1 s),
 FMU / in-process (< 1.5), sweep 2 workers / 1 worker (>= 1.7).
 """
@@ -44,6 +44,7 @@ from fmu_build import build_fmu
 ROOT = Path(__file__).resolve().parents[1]
 STEP = 0.01  # s, the fine host step of the doStep benchmarks
 STEPS = 500  # doSteps per measurement (5 s: inside the sham void, which lasts 12 s)
+SWEEP = ROOT / "scenarios" / "sweeps" / "coarse_sobol.toml"  # the sweep of the throughput figure
 SHAM_CYCLE_END = 87000.0  # s: the first sham trigger is at 86400 s, its void ends ~13 s later
 
 Timing = tuple[float, float]  # (wall s, CPU s) of one measurement
@@ -197,25 +198,46 @@ def bench_boo(fmu: Path, repeats: int) -> dict[str, dict]:
     return out
 
 
-def sweep_throughput(fmu: Path) -> dict[str, dict] | None:
-    """Samples/s on 1 and 2 Dask workers, through ``cmmg_fmu.sweep.benchmark_sweep``.
+def sweep_throughput(fmu: Path, work: Path, definition: Path = SWEEP) -> dict[str, dict] | None:
+    """Samples/s of the sweep ``definition`` (64 samples) on 1 and 2 Dask workers.
 
-    The hook for the sweep of issue 7 (branch ``sweep``): it runs when ``cmmg_fmu.sweep`` is
-    importable and has ``benchmark_sweep(fmu_path, workers) -> (samples, seconds)``, which runs
-    a small sweep on a LocalCluster of ``workers`` processes. Returns None otherwise.
+    The hook for ``cmmg sweep`` (issue 7, branch ``sweep``): it runs when
+    ``cmmg_fmu.sweep_run.run_sweep`` and the sweep file exist, else returns None. The
+    LocalCluster (processes, one thread each) is started before the clock starts, so the
+    figure is the sweep's own throughput; FMU instantiation on the workers is inside it.
     """
     try:
+        from distributed import LocalCluster
+
         sweep = importlib.import_module("cmmg_fmu.sweep")
-    except ImportError:
+        run_sweep = importlib.import_module("cmmg_fmu.sweep_run").run_sweep
+    except (ImportError, AttributeError):
         return None
-    run = getattr(sweep, "benchmark_sweep", None)
-    if run is None:
+    if not definition.exists():
         return None
     out = {}
     for workers in (1, 2):
-        samples, seconds = run(fmu, workers)
-        out[f"sweep, {workers} worker(s)"] = {"samples": samples, "seconds": seconds}
-        out[f"sweep, {workers} worker(s)"]["samples_per_s"] = samples / seconds
+        cluster = LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+        )
+        with cluster:
+            t0 = time.perf_counter()
+            table = run_sweep(
+                sweep.load(definition),
+                work / f"sweep_{workers}",
+                scheduler=cluster.scheduler_address,
+                fmu=fmu,
+                progress=False,
+            )
+            seconds = time.perf_counter() - t0
+        rows = list(table.values()) if isinstance(table, dict) else list(table)
+        ok = sum(row.get("status") == "ok" for row in rows)
+        out[f"sweep, {workers} worker(s)"] = {
+            "samples": len(rows),
+            "ok": ok,
+            "seconds": seconds,
+            "samples_per_s": len(rows) / seconds,
+        }
     return out
 
 
@@ -279,6 +301,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--out", help="write the results as JSON to this file")
+    parser.add_argument("--no-sweep", action="store_true", help="skip the sweep throughput")
     args = parser.parse_args()
     info = machine()
     with tempfile.TemporaryDirectory(prefix="cmmg_bench_") as tmp:
@@ -289,12 +312,13 @@ def main() -> None:
         results |= bench_bladder_steps(Slave(fmu, tmp), args.repeats)
         results["sham cycle (in-process)"] = bench_sham_inprocess(args.repeats)
         results |= bench_boo(fmu, max(3, args.repeats // 2))
-        results |= sweep_throughput(fmu) or {}
+        if not args.no_sweep:
+            results |= sweep_throughput(fmu, tmp) or {}
     info["load_average_after"] = os.getloadavg()
     ratio = ratios(results)
     print_table(results, ratio, info)
     if "sweep, 1 worker(s)" not in results:
-        print("sweep: cmmg_fmu.sweep.benchmark_sweep not available; not measured")
+        print("sweep: not measured (--no-sweep, or cmmg_fmu.sweep_run / the sweep file missing)")
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(

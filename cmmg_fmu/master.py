@@ -92,17 +92,17 @@ def run(
     for the FMI overhead (benchmarks/suite.py).
     """
     values = get_parameter_set(scenario.parameters).values() | scenario.overrides
-    fmu = _open_host(host, fmu_path, scenario.name)
+    host = _open_host(host, fmu_path, scenario.name)
     try:
-        r = _Run(scenario, values, fmu, progress)
+        r = _Run(scenario, values, host, progress)
         r.checkpoint = Path(checkpoint) if checkpoint else None
         if resume:
             r.load_checkpoint()
         else:
-            fmu.start(values)
+            host.start(values)
         return r.go()
     finally:
-        fmu.close()
+        host.close()
 
 
 def _open_host(kind: str, fmu_path: str | Path | None, name: str):
