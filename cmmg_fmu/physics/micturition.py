@@ -183,7 +183,10 @@ class Micturition:
     # ----------------------------------------------------------------- public interface
     def advance(self, t_end: float) -> None:
         """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
-        s = self.state
+        s, seg = self.state, self._segment
+        if seg is not None and s.t_ref + seg.tau_stop > t_end:  # a host's fine step: no event
+            s.t = t_end
+            return
         for _ in range(MAX_TRANSITIONS):
             seg = self._current()
             if s.t_ref + seg.tau_stop > t_end:
