@@ -5,7 +5,7 @@
 What it measures (wall-clock; the process CPU time is reported next to it, because on a shared
 machine it is the steadier of the two):
   noop doStep          one doStep of a pythonfmu slave that does nothing (benchmarks/noop_slave.py),
-                       through fmpy: the floor of any pythonfmu FMU
+                       through fmpy: the floor of any pythonfmu FMU (also with 3 reals read)
   fill / void doStep   one 10 ms doStep of CMMGBladder.fmu while filling / while voiding
   void doStep + get    the same with P, Q and V read after each step (what a plotting host does)
   sham cycle           one whole sham cycle (fill, void, relax) in one doStep, and in-process
@@ -110,8 +110,13 @@ class Slave:
         self.fmu.setFMUstate(state)
 
 
-def bench_noop(noop: Slave, repeats: int) -> dict:
-    return measure(lambda: _clock(lambda: noop.steps(STEPS)), repeats, STEPS)
+def bench_noop(noop: Slave, repeats: int) -> dict[str, dict]:
+    return {
+        "noop doStep": measure(lambda: _clock(lambda: noop.steps(STEPS)), repeats, STEPS),
+        "noop doStep + get 3": measure(
+            lambda: _clock(lambda: noop.steps(STEPS, read=["y", "y", "y"])), repeats, STEPS
+        ),
+    }
 
 
 def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
@@ -266,8 +271,8 @@ def ratios(results: dict) -> dict:
     out = {}
     for key in ("median", "cpu_median"):
         out[f"void doStep / noop doStep ({key})"] = r("void doStep (10 ms)", "noop doStep", key)
-        out[f"void doStep + get / noop doStep ({key})"] = r(
-            "void doStep + get P,Q,V", "noop doStep", key
+        out[f"void doStep + get / noop doStep + get ({key})"] = r(
+            "void doStep + get P,Q,V", "noop doStep + get 3", key
         )
         out[f"boo_gf1 FMU / in-process ({key})"] = r("boo_gf1 (fmu)", "boo_gf1 (in-process)", key)
     if "sweep, 1 worker(s)" in results:
@@ -275,6 +280,22 @@ def ratios(results: dict) -> dict:
             "sweep, 2 worker(s)", "sweep, 1 worker(s)", "samples_per_s"
         )
     return out
+
+
+def targets(results: dict, ratio: dict) -> list[dict]:
+    """Issue 7's targets, each with the measured median and whether it is met."""
+    rows = [
+        ("void doStep <= 3x noop doStep", ratio["void doStep / noop doStep (median)"], 3.0, "<="),
+        ("boo_gf1 through the FMU < 1 s", results["boo_gf1 (fmu)"]["median"], 1.0, "<"),
+        ("boo_gf1 FMU / in-process < 1.5", ratio["boo_gf1 FMU / in-process (median)"], 1.5, "<"),
+    ]
+    if "sweep 2 workers / 1 worker" in ratio:
+        rows.append(("sweep 2 workers >= 1.7x 1", ratio["sweep 2 workers / 1 worker"], 1.7, ">="))
+    met = {"<=": lambda v, x: v <= x, "<": lambda v, x: v < x, ">=": lambda v, x: v >= x}
+    return [
+        {"target": name, "measured": value, "limit": limit, "met": met[op](value, limit)}
+        for name, value, limit, op in rows
+    ]
 
 
 def print_table(results: dict, ratio: dict, info: dict) -> None:
@@ -295,6 +316,9 @@ def print_table(results: dict, ratio: dict, info: dict) -> None:
         print(f"{name:<30} {cells}")
     for name, value in ratio.items():
         print(f"{name:<52} {value:8.2f}")
+    for t in targets(results, ratio):
+        verdict = "met" if t["met"] else "NOT met"
+        print(f"target: {t['target']:<36} measured {t['measured']:6.3f}  {verdict}")
 
 
 def main() -> None:
@@ -308,7 +332,7 @@ def main() -> None:
         tmp = Path(tmp)
         fmu = build_fmu(tmp / "fmu")
         noop_fmu = Path(FmuBuilder.build_FMU(Path(__file__).with_name("noop_slave.py"), dest=tmp))
-        results = {"noop doStep": bench_noop(Slave(noop_fmu, tmp), args.repeats)}
+        results = bench_noop(Slave(noop_fmu, tmp), args.repeats)
         results |= bench_bladder_steps(Slave(fmu, tmp), args.repeats)
         results["sham cycle (in-process)"] = bench_sham_inprocess(args.repeats)
         results |= bench_boo(fmu, max(3, args.repeats // 2))
@@ -322,7 +346,15 @@ def main() -> None:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(
-            json.dumps({"machine": info, "results": results, "ratios": ratio}, indent=2)
+            json.dumps(
+                {
+                    "machine": info,
+                    "results": results,
+                    "ratios": ratio,
+                    "targets": targets(results, ratio),
+                },
+                indent=2,
+            )
         )
 
 
