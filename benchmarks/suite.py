@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
+import math
 import os
 import platform
 import statistics
@@ -109,14 +110,24 @@ class Slave:
         state, self.t = saved
         self.fmu.setFMUstate(state)
 
+    def close(self, *saved) -> None:
+        """Free the saved states and the instance (an instance left to the interpreter's exit
+        can crash it)."""
+        for state, _t in saved:
+            self.fmu.freeFMUstate(state)
+        self.fmu.terminate()
+        self.fmu.freeInstance()
+
 
 def bench_noop(noop: Slave, repeats: int) -> dict[str, dict]:
-    return {
+    results = {
         "noop doStep": measure(lambda: _clock(lambda: noop.steps(STEPS)), repeats, STEPS),
         "noop doStep + get 3": measure(
             lambda: _clock(lambda: noop.steps(STEPS, read=["y", "y", "y"])), repeats, STEPS
         ),
     }
+    noop.close()
+    return results
 
 
 def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
@@ -143,7 +154,7 @@ def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
             raise RuntimeError("the sham cycle benchmark did not complete one void")
         return timing
 
-    return {
+    results = {
         "fill doStep (10 ms)": measure(lambda: run(filling, phase=0), repeats, STEPS),
         "void doStep (10 ms)": measure(lambda: run(voiding, phase=VOIDING), repeats, STEPS),
         "void doStep + get P,Q,V": measure(
@@ -151,6 +162,8 @@ def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
         ),
         "sham cycle, 1 doStep (FMU)": measure(cycle, repeats),
     }
+    bladder.close(start, filling, voiding)
+    return results
 
 
 def bench_sham_inprocess(repeats: int) -> dict:
@@ -298,6 +311,9 @@ def targets(results: dict, ratio: dict) -> list[dict]:
     ]
 
 
+_UNITS = (("us", 1e6, 1e-4), ("ms", 1e3, 1.0), ("s", 1.0, math.inf))
+
+
 def print_table(results: dict, ratio: dict, info: dict) -> None:
     print(f"machine: {info['cpu']}, {info['cores']} cores, Python {info['python']}")
     print(
@@ -309,7 +325,7 @@ def print_table(results: dict, ratio: dict, info: dict) -> None:
             rate = f"{r['samples_per_s']:8.3f} samples/s"
             print(f"{name:<30} {rate} ({r['samples']} samples in {r['seconds']:.1f} s)")
             continue
-        unit, scale = ("us", 1e6) if r["median"] < 1e-3 else ("s", 1.0)
+        unit, scale = next((u, x) for u, x, top in _UNITS if r["median"] < top)
         cells = " ".join(
             f"{r[k] * scale:8.2f} {unit:<2}" for k in ("median", "min", "max", "cpu_median")
         )
