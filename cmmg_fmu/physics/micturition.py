@@ -10,7 +10,7 @@ state"), the leaking bladder sits where its passive pressure is alpha Q_in + P_c
 exactly Q_in; the seconds-long transient into that state is not resolved (it moves less than
 Q_in x 1 s of volume) and the bladder fills without outflow up to it. Every other phase,
 including the draining of a bladder above its leak pressure, integrates
-dV/dt = Q_in - Q(P(V, S(t))) with scipy's solve_ivp and root-finds its events on the dense
+dV/dt = Q_in - Q(P(V, S(t))) with RK45 (dopri.py) and root-finds its events on the dense
 output. A host that steps the cycle only *reads* segments; it never splits them, so results do
 not depend on the host's step size. Segments are rebuilt from their origin, which is all a
 saved state needs to hold, so a restored cycle continues bit-identically.
@@ -441,7 +441,7 @@ class Micturition:
         )
         if sol.status < 0:
             raise IntegrationError(
-                f"solve_ivp failed in phase {s.phase} at t = {s.t_ref + tau0} s: {sol.message}"
+                f"RK45 failed in phase {s.phase} at t = {s.t_ref + tau0} s: {sol.message}"
             )
         if sol.status == 1:
             hits = [
