@@ -69,15 +69,17 @@ def _rms(x: Sequence[float]) -> float:
 
 class _Interpolant:
     """The quartic dense output over one step [t_old, t_old + h]; ``K`` the stages, one list
-    per component."""
+    per component. Its coefficients are computed at the first evaluation: most steps of a
+    segment are never evaluated."""
 
-    __slots__ = ("t_old", "h", "y_old", "Q")
+    __slots__ = ("t_old", "h", "y_old", "K", "Q")
 
     def __init__(self, t_old: float, h: float, y_old: Vector, K: list[Vector]):
-        self.t_old, self.h, self.y_old = t_old, h, y_old
-        self.Q = [tuple(sum(map(mul, k, p)) for p in _P) for k in K]
+        self.t_old, self.h, self.y_old, self.K, self.Q = t_old, h, y_old, K, None
 
     def __call__(self, t: float) -> Vector:
+        if self.Q is None:
+            self.Q = [tuple(sum(map(mul, k, p)) for p in _P) for k in self.K]
         x = (t - self.t_old) / self.h
         x2 = x * x
         x3 = x2 * x
