@@ -134,7 +134,7 @@ class _Stepper:
 
     def __init__(self, fun, t0: float, y0: Vector, t_bound: float, rtol: float, atol: float):
         self.fun, self.t, self.y, self.t_bound = fun, t0, y0, t_bound
-        self.rtol, self.atol, self.n = rtol, atol, len(y0)
+        self.rtol, self.atol = rtol, atol
         self.f = fun(t0, y0)
         self.h_abs = _initial_step(fun, t0, y0, self.f, t_bound, rtol, atol)
         self.nfev = 2
