@@ -51,18 +51,30 @@ SHAM_CYCLE_END = 87000.0  # s: the first sham trigger is at 86400 s, its void en
 Timing = tuple[float, float]  # (wall s, CPU s) of one measurement
 
 
-def measure(fn: Callable[[], Timing], repeats: int, per: int = 1) -> dict:
-    """Run ``fn`` once to warm up, then ``repeats`` times; seconds per ``per`` operations."""
-    fn()
-    wall, cpu = zip(*(fn() for _ in range(repeats)), strict=True)
-    return {
-        "median": statistics.median(wall) / per,
-        "min": min(wall) / per,
-        "max": max(wall) / per,
-        "cpu_median": statistics.median(cpu) / per,
-        "repeats": repeats,
-        "per": per,
-    }
+Case = tuple[Callable[[], Timing], int]  # a measurement and the operations it times
+
+
+def measure_all(cases: dict[str, Case], repeats: int) -> dict[str, dict]:
+    """Each case once to warm up, then ``repeats`` rounds of every case in turn, so that all
+    of them see the same machine load; seconds per operation."""
+    for fn, _per in cases.values():
+        fn()
+    runs: dict[str, list[Timing]] = {name: [] for name in cases}
+    for _ in range(repeats):
+        for name, (fn, _per) in cases.items():
+            runs[name].append(fn())
+    out = {}
+    for name, (_fn, per) in cases.items():
+        wall, cpu = zip(*runs[name], strict=True)
+        out[name] = {
+            "median": statistics.median(wall) / per,
+            "min": min(wall) / per,
+            "max": max(wall) / per,
+            "cpu_median": statistics.median(cpu) / per,
+            "repeats": repeats,
+            "per": per,
+        }
+    return out
 
 
 def _clock(fn: Callable[[], object]) -> Timing:
@@ -119,19 +131,19 @@ class Slave:
         self.fmu.freeInstance()
 
 
-def bench_noop(noop: Slave, repeats: int) -> dict[str, dict]:
-    results = {
-        "noop doStep": measure(lambda: _clock(lambda: noop.steps(STEPS)), repeats, STEPS),
-        "noop doStep + get 3": measure(
-            lambda: _clock(lambda: noop.steps(STEPS, read=["y", "y", "y"])), repeats, STEPS
+def noop_cases(noop: Slave) -> dict[str, Case]:
+    return {
+        "noop doStep": (lambda: _clock(lambda: noop.steps(STEPS)), STEPS),
+        "noop doStep + get 3": (
+            lambda: _clock(lambda: noop.steps(STEPS, read=["y", "y", "y"])),
+            STEPS,
         ),
     }
-    noop.close()
-    return results
 
 
-def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
-    """10 ms doSteps from a saved state in the filling phase and one at the start of flow."""
+def bladder_cases(bladder: Slave) -> tuple[dict[str, Case], list]:
+    """10 ms doSteps from a saved state in the filling phase and one at the start of flow, and
+    a whole cycle in one doStep; also the saved states (to free)."""
     start = bladder.save()
     bladder.steps(1, 1000.0)
     filling = bladder.save()
@@ -154,19 +166,19 @@ def bench_bladder_steps(bladder: Slave, repeats: int) -> dict[str, dict]:
             raise RuntimeError("the sham cycle benchmark did not complete one void")
         return timing
 
-    results = {
-        "fill doStep (10 ms)": measure(lambda: run(filling, phase=0), repeats, STEPS),
-        "void doStep (10 ms)": measure(lambda: run(voiding, phase=VOIDING), repeats, STEPS),
-        "void doStep + get P,Q,V": measure(
-            lambda: run(voiding, read=["P", "Q", "V"], phase=VOIDING), repeats, STEPS
+    cases = {
+        "fill doStep (10 ms)": (lambda: run(filling, phase=0), STEPS),
+        "void doStep (10 ms)": (lambda: run(voiding, phase=VOIDING), STEPS),
+        "void doStep + get P,Q,V": (
+            lambda: run(voiding, read=["P", "Q", "V"], phase=VOIDING),
+            STEPS,
         ),
-        "sham cycle, 1 doStep (FMU)": measure(cycle, repeats),
+        "sham cycle, 1 doStep (FMU)": (cycle, 1),
     }
-    bladder.close(start, filling, voiding)
-    return results
+    return cases, [start, filling, voiding]
 
 
-def bench_sham_inprocess(repeats: int) -> dict:
+def sham_inprocess_case() -> Case:
     v = get("sham").values()
 
     def cycle() -> None:
@@ -180,40 +192,26 @@ def bench_sham_inprocess(repeats: int) -> dict:
         if c.state.cycle_count != 1:
             raise RuntimeError("the in-process sham cycle did not complete one void")
 
-    return measure(lambda: _clock(cycle), repeats)
+    return (lambda: _clock(cycle), 1)
 
 
-def bench_boo(fmu: Path, repeats: int) -> dict[str, dict]:
-    """The full boo_gf1 run through the FMU and in-process, interleaved (same machine load)."""
+def boo_cases(fmu: Path) -> tuple[dict[str, Case], dict[str, list]]:
+    """The full boo_gf1 run through the FMU and in-process; also the rows of each last run."""
     sc = replace(scenario.load(ROOT / "scenarios" / "boo_gf1.toml"), trace_days=[], figures=False)
     rows: dict[str, list] = {}
 
     def run(host: str) -> Timing:
-        result: list = []
-        timing = _clock(lambda: result.append(master.run(sc, fmu, host=host).rows))
-        rows[host] = result[0]
+        w, c = time.perf_counter(), time.process_time()
+        result = master.run(sc, fmu, host=host)
+        timing = time.perf_counter() - w, time.process_time() - c
+        rows[host] = result.rows
         return timing
 
-    timings: dict[str, list[Timing]] = {"fmu": [], "in-process": []}
-    run("fmu"), run("in-process")  # warm-up
-    for _ in range(repeats):
-        for host in timings:
-            timings[host].append(run(host))
-    if rows["fmu"] != rows["in-process"]:
-        raise RuntimeError("boo_gf1 gives different rows through the FMU and in-process")
-    out = {}
-    for host, ts in timings.items():
-        wall, cpu = zip(*ts, strict=True)
-        out[f"boo_gf1 ({host})"] = {
-            "median": statistics.median(wall),
-            "min": min(wall),
-            "max": max(wall),
-            "cpu_median": statistics.median(cpu),
-            "repeats": repeats,
-            "per": 1,
-            "rows": len(rows[host]),
-        }
-    return out
+    cases = {
+        "boo_gf1 (fmu)": (lambda: run("fmu"), 1),
+        "boo_gf1 (in-process)": (lambda: run("in-process"), 1),
+    }
+    return cases, rows
 
 
 def sweep_throughput(fmu: Path, work: Path, definition: Path = SWEEP) -> dict[str, dict] | None:
@@ -348,10 +346,18 @@ def main() -> None:
         tmp = Path(tmp)
         fmu = build_fmu(tmp / "fmu")
         noop_fmu = Path(FmuBuilder.build_FMU(Path(__file__).with_name("noop_slave.py"), dest=tmp))
-        results = bench_noop(Slave(noop_fmu, tmp), args.repeats)
-        results |= bench_bladder_steps(Slave(fmu, tmp), args.repeats)
-        results["sham cycle (in-process)"] = bench_sham_inprocess(args.repeats)
-        results |= bench_boo(fmu, max(3, args.repeats // 2))
+        noop, bladder = Slave(noop_fmu, tmp), Slave(fmu, tmp)
+        cases, saved = bladder_cases(bladder)
+        cases = noop_cases(noop) | cases | {"sham cycle (in-process)": sham_inprocess_case()}
+        results = measure_all(cases, args.repeats)
+        noop.close()
+        bladder.close(*saved)
+        cases, rows = boo_cases(fmu)
+        results |= measure_all(cases, max(3, args.repeats // 2))
+        if rows["fmu"] != rows["in-process"]:
+            raise RuntimeError("boo_gf1 gives different rows through the FMU and in-process")
+        for host in rows:
+            results[f"boo_gf1 ({host})"]["rows"] = len(rows[host])
         if not args.no_sweep:
             results |= sweep_throughput(fmu, tmp) or {}
     info["load_average_after"] = os.getloadavg()
