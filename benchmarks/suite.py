@@ -346,6 +346,7 @@ def main() -> None:
         tmp = Path(tmp)
         fmu = build_fmu(tmp / "fmu")
         noop_fmu = Path(FmuBuilder.build_FMU(Path(__file__).with_name("noop_slave.py"), dest=tmp))
+        path = list(sys.path)
         noop, bladder = Slave(noop_fmu, tmp), Slave(fmu, tmp)
         cases, saved = bladder_cases(bladder)
         cases = noop_cases(noop) | cases | {"sham cycle (in-process)": sham_inprocess_case()}
@@ -359,6 +360,9 @@ def main() -> None:
         for host in rows:
             results[f"boo_gf1 ({host})"]["rows"] = len(rows[host])
         if not args.no_sweep:
+            # pythonfmu put the FMUs' resources (a subset of cmmg_fmu) first on sys.path, which
+            # Dask's spawned workers inherit: they would import that subset
+            sys.path[:] = path
             results |= sweep_throughput(fmu, tmp) or {}
     info["load_average_after"] = os.getloadavg()
     ratio = ratios(results)
