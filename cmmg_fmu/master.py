@@ -79,10 +79,11 @@ def growth_law(scenario: Scenario, values: dict) -> GrowthLaw:
 
 def run(
     scenario: Scenario,
-    fmu: str | Path | FMUHost,
+    fmu: str | Path | FMUHost | None,
     progress: Callable[[float], None] | None = None,
     checkpoint: str | Path | None = None,
     resume: bool = False,
+    host: str = "fmu",
 ) -> RunResult:
     """Run a scenario through the FMU; ``progress(days_done)`` is called as time advances.
 
@@ -92,11 +93,13 @@ def run(
 
     With ``checkpoint`` the run saves its whole state (FMU state included) to that JSON file
     every ``CHECKPOINT_DAYS`` simulated days; with ``resume`` it continues from it, and the
-    result is identical to an uninterrupted run.
+    result is identical to an uninterrupted run. ``host="in-process"`` drives the FMU's slave
+    class directly, without FMI (``fmu`` is then not used): the same rows, the reference
+    for the FMI overhead (benchmarks/suite.py).
     """
     values = get_parameter_set(scenario.parameters).values() | scenario.overrides
     owned = not isinstance(fmu, FMUHost)
-    host = make_host(scenario, fmu, instance_name=scenario.name) if owned else fmu
+    host = _open_host(host, fmu, scenario) if owned else fmu
     if not owned:
         host.reset()
     try:
@@ -110,6 +113,23 @@ def run(
     finally:
         if owned:
             host.close()
+
+
+def _open_host(kind: str, fmu: str | Path | None, scenario: Scenario):
+    if kind == "fmu":
+        if fmu is None:
+            raise ValueError("host='fmu' needs the path of CMMGBladder.fmu")
+        return make_host(scenario, fmu, instance_name=scenario.name)
+    if kind == "in-process":
+        if scenario.urethra is not None or scenario.inflow is not None:
+            raise ValueError(
+                "host='in-process' runs the bladder with its internal urethra only; "
+                f"scenario {scenario.name!r} has an [urethra] or [inflow] table"
+            )
+        from .inprocess import InProcessHost  # imports pythonfmu only when asked for
+
+        return InProcessHost(instance_name=scenario.name)
+    raise ValueError(f"host = {kind!r} must be 'fmu' or 'in-process'")
 
 
 #: The master's own state that a checkpoint holds (besides the FMU's, the rows and traces).

@@ -281,3 +281,36 @@ def test_a_foreign_urethra_fmu_with_its_own_names_couples_like_ours(outlet_fmus,
     coupled, internal = last_void(outlet_fmus, urethra=urethra), last_void(outlet_fmus)
     for key in METRICS:
         assert coupled[key] == pytest.approx(internal[key], rel=0.01), key
+
+
+def test_a_zero_flow_while_the_contraction_builds_interrupts_the_void():
+    """Explicit coupling with a steeply opening urethra can give one step of zero flow just
+    after flow start; the void goes on (one void, its volume the whole outflow). If the flow
+    does not come back, the void ends when S reaches S_FULL."""
+    from dataclasses import replace
+
+    from cmmg_fmu.parameters import bladder_from_values, inputs_from_values, settings_from_values
+    from cmmg_fmu.physics.external_outlet import ExternalOutlet, OutletInputs
+    from cmmg_fmu.physics.micturition import CONTRACTION, S_FULL, VOIDING
+
+    v = get("sham").values()
+    bladder = bladder_from_values(v)
+    inputs = OutletInputs(**vars(inputs_from_values(v)), Q_out=0.0)
+    cycle = ExternalOutlet(
+        bladder, inputs, settings_from_values(v), V_start=bladder.trigger_volume()
+    )
+    assert cycle.state.phase == CONTRACTION  # at the trigger volume
+    h, t, flows = 0.01, 0.0, [0.0] * 50 + [2e-8, 0.0, 0.0] + [5e-8] * 20
+    for q in flows:
+        cycle.update(inputs=replace(inputs, Q_out=q))
+        t += h
+        cycle.advance(t)
+    assert cycle.state.phase == VOIDING and cycle.state.cycle_count == 0
+    cycle.update(inputs=replace(inputs, Q_out=0.0))  # flow gone for good before Q_crit
+    tau_full = 1.0 * (1.0 / (1.0 - S_FULL) - 1.0) ** 0.25  # k_m1 = 1 s
+    assert cycle.next_event_time() == pytest.approx(tau_full, rel=1e-12)
+    cycle.advance(10.0)
+    last = cycle.state.last
+    assert cycle.state.cycle_count == 1
+    assert last["volume"] == pytest.approx((2e-8 + 20 * 5e-8) * h, rel=1e-9)
+    assert last["duration"] == pytest.approx(tau_full - 0.5, rel=1e-9)

@@ -103,7 +103,9 @@ def test_sensitivity_refuses_a_table_with_failed_samples(sobol_dir, tmp_path, ca
     broken = tmp_path / "broken"
     shutil.copytree(sobol_dir, broken)
     lines = (broken / "samples.csv").read_text().splitlines()
-    lines[6] = lines[6].rsplit(",", 2)[0] + ",boom,error"  # sample 5 failed
+    # rows are written as samples finish, in any order: find sample 5's
+    row = next(i for i, line in enumerate(lines) if i and line.split(",", 1)[0] == "5")
+    lines[row] = lines[row].rsplit(",", 2)[0] + ",boom,error"  # sample 5 failed
     (broken / "samples.csv").write_text("\n".join(lines) + "\n")
     with pytest.raises(sensitivity.SensitivityError, match=r"failed: 1 \(5\).*boom"):
         sensitivity.analyze(broken)

@@ -15,7 +15,9 @@ empty, failed contraction (the stimulus ramp reaches S_FULL without flow) and re
 flow stop) are decided by the host's flow and so happen when the input changes (``update``):
 CONTRACTION with Q_out > 0 starts the void; Q_out below the running maximum marks the peak;
 Q_out < Q_crit_fraction Q_max after the peak starts the stimulus decay (t_crit of Eq. 12);
-Q_out = 0 while VOIDING ends the void. Outside an episode, Q_out > 0 is leaking.
+Q_out = 0 while VOIDING ends the void, unless the contraction still builds (no Q_crit yet, S
+below S_FULL): then it interrupts the void (see ``_interrupted``), which ends at S_FULL if
+the flow has not come back. Outside an episode, Q_out > 0 is leaking.
 
 Why explicit coupling, and what it costs: the urethra is a black box behind FMI (a user's
 prostate or sphincter model), so the bladder cannot integrate dV/dt = Q_in - Q(P(V)) with its
@@ -257,9 +259,12 @@ class ExternalOutlet:
                 V_leak = self._leak_onset_volume(s.V0)
                 if V_leak is not None:
                     candidates.append((s.tau0 + max(V_leak - s.V0, 0.0) / q_net, "leak_start"))
-        elif s.phase == CONTRACTION:
+        elif s.phase == CONTRACTION or (
+            s.phase == VOIDING and q_out == 0.0 and math.isnan(s.tau_crit)
+        ):
             tau_full = self.settings.k_m1 * (1.0 / (1.0 - S_FULL) - 1.0) ** 0.25
-            candidates.append((max(tau_full, s.tau0), "failed"))
+            event = "failed" if s.phase == CONTRACTION else "flow_stop"
+            candidates.append((max(tau_full, s.tau0), event))
         elif s.phase == RELAXATION:
             candidates.append((max(s.tau_relax_end, s.tau0), "relaxed"))
         tau_stop, event = min(candidates, key=lambda c: c[0])
@@ -291,6 +296,8 @@ class ExternalOutlet:
             self._start_contraction()
         elif seg.event == "leak_start":
             s.phase = LEAKING
+        elif seg.event == "flow_stop":
+            self._end_void(tau)
         elif seg.event == "failed":
             s.failed_contractions += 1
             s.armed = False
@@ -306,14 +313,30 @@ class ExternalOutlet:
         if s.phase == CONTRACTION and q > 0.0:
             self._start_flow(tau)
         elif s.phase == VOIDING:
+            if q == 0.0:
+                if self._interrupted(tau):
+                    s.peak_found = False
+                else:
+                    self._end_void(tau)
+                return
             if q < s.Q_max:
                 s.peak_found = True
             s.Q_max = max(s.Q_max, q)
-            if q == 0.0:
-                self._end_void(tau)
-            elif s.peak_found and math.isnan(s.tau_crit):
+            if s.peak_found and math.isnan(s.tau_crit):
                 if q < self.settings.Q_crit_fraction * s.Q_max:
                     s.tau_crit, s.S_crit = tau, self._stimulus(tau)
+
+    def _interrupted(self, tau: float) -> bool:
+        """Is a zero flow an interruption of the void rather than its end?
+
+        While the contraction still builds (no Q_crit yet, S below S_FULL) the pressure keeps
+        rising, so the flow comes back. A zero there is what explicit coupling does with a
+        urethra that opens steeply (PURR: dQ/dP is infinite at p_muo): the first step's flow
+        drains the bladder below the opening pressure and the next step sees none. Ending the
+        void there records a 10 ms void of 2e-4 ml (seen with boo_purr). If the flow has not
+        come back when S reaches S_FULL, the void ends then (event ``flow_stop``).
+        """
+        return math.isnan(self.state.tau_crit) and self._stimulus(tau) < S_FULL
 
     def _dispatch(self) -> None:
         """Apply the conditions that hold at a segment's origin."""

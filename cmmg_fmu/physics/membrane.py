@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, replace
 
-from .constitutive import active_stress, collagen_stress, neo_hookean_stress
+from .constitutive import active_stress, ensemble_stress, neo_hookean_stress, triangle_pieces
 
 LAYER_NAMES = ("LP", "DL", "AD")
 
@@ -39,11 +39,14 @@ class Layer:
     lambda_Rc: tuple[float, float, float]
     k_c: float
     r: float
+    pieces: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "pieces", triangle_pieces(*self.lambda_Rc))
 
     def stress(self, lam: float, m_c: float) -> float:
         """Collagen Cauchy stress of this layer in Pa at tissue stretch ``lam``."""
-        a, c, b = self.lambda_Rc
-        return collagen_stress(lam, a, c, b, self.k_c, m_c)
+        return ensemble_stress(lam, self.lambda_Rc[0], self.pieces, m_c * self.k_c)
 
 
 @dataclass(frozen=True)
@@ -67,9 +70,16 @@ class Bladder:
     k_nc_factor: float = 1.0
     membrane_folding: bool = True
     _geometry: float = field(init=False, repr=False, compare=False)
+    _collagen: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "_geometry", 2.0 * self.H_0 / self.R_0)
+        # per layer what its stress needs, computed once: pressure is the integrator's hot path
+        collagen = tuple(
+            (layer.r, layer.lambda_Rc[0], layer.pieces, self.m_c * layer.k_c)
+            for layer in self.layers.values()
+        )
+        object.__setattr__(self, "_collagen", collagen)
 
     def with_(self, **changes) -> Bladder:
         """A copy with some fields changed (e.g. remodelled recruitment stretches)."""
@@ -91,8 +101,9 @@ class Bladder:
     def passive_stress(self, lam: float) -> float:
         """Thickness-weighted passive Cauchy stress in Pa (bracket of Eq. 23 without SMC)."""
         sigma = neo_hookean_stress(lam, self.k_nc, self.k_nc_factor, self.membrane_folding)
-        for layer in self.layers.values():
-            sigma += layer.r * layer.stress(lam, self.m_c)
+        for r, a, pieces, scale in self._collagen:
+            if lam > a:  # a layer's fibres carry nothing until the first is recruited
+                sigma += r * ensemble_stress(lam, a, pieces, scale)
         return sigma
 
     def passive_pressure(self, lam: float) -> float:
@@ -116,8 +127,23 @@ class Bladder:
         return self._geometry / lam**3 * sigma
 
     def pressure(self, lam: float, stimulus: float = 0.0) -> float:
-        """Total transmural pressure in Pa (Eqs. 23 and 25)."""
-        return self.passive_pressure(lam) + self.active_pressure(lam, stimulus)
+        """Total transmural pressure in Pa (Eqs. 23 and 25): passive_pressure + active_pressure,
+        written out because it is the integrator's right-hand side."""
+        if lam <= 0.0:
+            return 0.0
+        geometry = self._geometry / lam**3
+        passive = geometry * self.passive_stress(lam)
+        if stimulus <= 0.0:
+            return passive
+        sigma = active_stress(
+            lam / self.lambda_Rm,
+            stimulus,
+            self.m_smc,
+            self.k_act,
+            self.lambda_m_min,
+            self.lambda_m_max,
+        )
+        return passive + geometry * sigma
 
     def trigger_volume(self) -> float:
         """Volume in m3 at which the SMC stretch reaches lambda_m,h (the void trigger)."""

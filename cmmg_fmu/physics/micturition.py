@@ -10,7 +10,7 @@ state"), the leaking bladder sits where its passive pressure is alpha Q_in + P_c
 exactly Q_in; the seconds-long transient into that state is not resolved (it moves less than
 Q_in x 1 s of volume) and the bladder fills without outflow up to it. Every other phase,
 including the draining of a bladder above its leak pressure, integrates
-dV/dt = Q_in - Q(P(V, S(t))) with scipy's solve_ivp and root-finds its events on the dense
+dV/dt = Q_in - Q(P(V, S(t))) with RK45 (dopri.py) and root-finds its events on the dense
 output. A host that steps the cycle only *reads* segments; it never splits them, so results do
 not depend on the host's step size. Segments are rebuilt from their origin, which is all a
 saved state needs to hold, so a restored cycle continues bit-identically.
@@ -26,9 +26,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields
 
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from . import dopri
 from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
 from .urethra import leak_pressure, linear_urethra_flow
@@ -183,7 +183,10 @@ class Micturition:
     # ----------------------------------------------------------------- public interface
     def advance(self, t_end: float) -> None:
         """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
-        s = self.state
+        s, seg = self.state, self._segment
+        if seg is not None and s.t_ref + seg.tau_stop > t_end:  # a host's fine step: no event
+            s.t = t_end
+            return
         for _ in range(MAX_TRANSITIONS):
             seg = self._current()
             if s.t_ref + seg.tau_stop > t_end:
@@ -376,8 +379,9 @@ class Micturition:
             lo = hi
         return None
 
-    def _events(self) -> list:
-        """Terminal event functions of the current phase, each with a ``name`` attribute."""
+    def _events(self, pressure) -> list:
+        """Terminal event functions of the current phase, each with a ``name`` attribute;
+        ``pressure(tau, V)`` is the segment's ``_pressure``."""
         s, st, b = self.state, self.settings, self.bladder
         scale, P_c = b.V_0, self.inputs.P_c
         events = []
@@ -387,7 +391,7 @@ class Micturition:
             events.append(fun)
 
         def excess(tau, y):
-            return self._pressure(tau, y[0] * scale) - P_c
+            return pressure(tau, y[0] * scale) - P_c
 
         if st.external_stimulus:
             add("flow_start", excess, 1)
@@ -414,29 +418,30 @@ class Micturition:
         s, st = self.state, self.settings
         scale, q_in, tau0, V_out0 = self.bladder.V_0, self.inputs.Q_in, s.tau0, s.V_out0
 
+        pressure = self._segment_pressure()
+        P_c, alpha = self.inputs.P_c, self.inputs.alpha
+
         def rhs(tau, y):
-            Q = self._flow(self._pressure(tau, y[0] * scale))
+            Q = linear_urethra_flow(pressure(tau, y[0] * scale), P_c, alpha)
             return [(q_in - Q) / scale, Q / scale]
 
         tau_stop, event = self._horizon()
         if tau_stop <= tau0:
             V0 = s.V0
             return _Segment(tau0, tau0, event, lambda tau: (V0, V_out0))
-        events = self._events()
-        sol = solve_ivp(
+        events = self._events(pressure)
+        sol = dopri.solve(
             rhs,
             (tau0, tau_stop),
             # outflow counted from the origin: its running total must not steer the step size
             [s.V0 / scale, 0.0],
-            method="RK45",
-            events=events or None,
-            dense_output=True,
             rtol=st.rtol,
             atol=st.rtol * 1e-3,
+            events=events,
         )
         if sol.status < 0:
             raise IntegrationError(
-                f"solve_ivp failed in phase {s.phase} at t = {s.t_ref + tau0} s: {sol.message}"
+                f"RK45 failed in phase {s.phase} at t = {s.t_ref + tau0} s: {sol.message}"
             )
         if sol.status == 1:
             hits = [
@@ -452,6 +457,22 @@ class Micturition:
             return max(float(y[0]) * scale, 0.0), V_out0 + float(y[1]) * scale
 
         return _Segment(tau0, tau_stop, event, evaluate)
+
+    def _segment_pressure(self):
+        """``_pressure`` for the segment being built, with the lookups bound once (the hot
+        path) and its last value remembered: the events are evaluated at the end of a step,
+        where its last stage evaluated the right-hand side."""
+        pressure, stretch, stimulus = self.bladder.pressure, self.bladder.stretch, self._stimulus
+        last = [math.nan, math.nan, 0.0]  # tau, V, P
+
+        def segment_pressure(tau: float, V: float) -> float:
+            if tau == last[0] and V == last[1]:
+                return last[2]
+            P = pressure(stretch(V), stimulus(tau))
+            last[:] = tau, V, P
+            return P
+
+        return segment_pressure
 
     def _horizon(self) -> tuple[float, str]:
         """Local end time and event name of a segment that meets no other event."""
