@@ -15,13 +15,14 @@ from pathlib import Path
 from .coupling_config import URETHRA_MODELS
 from .outlet import CoupledHost, builtin_fmu, obstruction_parameters
 from .parameters import get as get_parameter_set
+from .parameters.sham import ALPHA_SHAM
 from .scenario import from_dict
 
 ML = 1e-6
 V_START = 0.85 * ML  # m3, just below the sham trigger volume (0.86 ml)
 #: The obstructed outlet of the comparison, as Eq. 13's values: opening at 2500 Pa (the sham
 #: bladder still voids, its isovolumetric peak is ~4 kPa) and twice the sham resistance.
-OBSTRUCTED = {"P_c": 2500.0, "alpha": 2.0 * 2.22042e10}
+OBSTRUCTED = {"P_c": 2500.0, "alpha": 2.0 * ALPHA_SHAM}
 METRICS = ("volume", "residual", "duration", "Q_max", "P_max")
 
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from cmmg_fmu.parameters.sham import ALPHA_SHAM
+
 ML = 1e-6
 
 
@@ -72,6 +74,6 @@ def test_bladder_beside_urethra_fmus_in_one_process(make_driver, outlet_fmus, tm
         b.step(1800.0)
     assert void_metrics(b) == pytest.approx(bladder_alone, rel=1e-9)
     assert together == alone
-    assert together["LinearUrethra"][2] == pytest.approx((3000.0 - 1450.0) / 2.22042e10)
+    assert together["LinearUrethra"][2] == pytest.approx((3000.0 - 1450.0) / ALPHA_SHAM)
     for d in (lin, purr, b):
         d.close()

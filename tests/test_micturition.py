@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import pytest
 
 from cmmg_fmu.parameters import bladder_from_values, get, inputs_from_values, settings_from_values
 from cmmg_fmu.physics import leak_pressure
-from cmmg_fmu.physics.micturition import LEAKING, Micturition
+from cmmg_fmu.physics.micturition import LEAKING, VOIDING, Micturition, crit_flow
 
 SHAM = get("sham").values()
 
@@ -48,3 +51,22 @@ def test_void_volume_equals_emptied_volume_plus_inflow_during_the_void():
     # the void (trigger to end of flow) lasts well under a minute of inflow
     assert emptied < last["volume"] < emptied + SHAM["Q_in"] * 60.0
     assert last["lambda_m_F"] == pytest.approx(SHAM["lambda_m_h"], rel=1e-9)
+
+
+def test_a_contraction_that_barely_overcomes_p_c_still_ends_its_void():
+    """P_c 2 Pa below the fully activated pressure at the trigger: the peak flow is below
+    20 Q_in, so Appendix B's Q_crit = Q_max / 20 lies below the inflow the flow settles at,
+    and that void would never end. Q_crit on the flow in excess of the inflow ends it."""
+    b = bladder_from_values(SHAM)
+    P_c = b.pressure(b.stretch(b.trigger_volume()), 1.0) - 2.0
+    inputs = replace(inputs_from_values(SHAM), P_c=P_c)
+    c = Micturition(b, inputs, settings_from_values(SHAM), V_start=0.999 * b.trigger_volume())
+    c.advance(86400.0)
+    last = c.state.last
+    assert c.state.cycle_count >= 1
+    assert 0.0 < last["Q_max"] < 20.0 * inputs.Q_in  # the case Q_max / 20 never reaches
+    assert crit_flow(last["Q_max"], inputs.Q_in, 0.05) > inputs.Q_in
+    assert last["t_end"] - last["t_trigger"] < 3600.0
+    assert c.state.phase != VOIDING or math.isfinite(c.next_event_time())
+    V, V_out, V_in = c.volumes()
+    assert V + V_out == pytest.approx(0.999 * b.trigger_volume() + V_in, rel=1e-9)

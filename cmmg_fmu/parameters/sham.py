@@ -40,7 +40,7 @@ RECRUITMENT = {layer: recruitment_from_deposition(LAMBDA_F, d) for layer, d in D
 #: alpha_sham calibrated so that the sham void lasts 12 s (Table 2), as Appendix B says
 #: it was. Reproduce with ``cmmg calibrate-alpha`` (brentq through the real void dynamics);
 #: tests/test_sham.py checks that the calibration still lands on this value.
-ALPHA_SHAM = 2.22042e10
+ALPHA_SHAM = 2.22067e10
 
 _layer_params = {}
 for _layer, _long in (("LP", "lamina propria"), ("DL", "detrusor"), ("AD", "adventitia")):

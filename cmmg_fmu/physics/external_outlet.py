@@ -14,7 +14,8 @@ empty, failed contraction (the stimulus ramp reaches S_FULL without flow) and re
 (S reaches S_OFF). The flow-driven transitions of Micturition (flow start, flow peak, Q_crit,
 flow stop) are decided by the host's flow and so happen when the input changes (``update``):
 CONTRACTION with Q_out > 0 starts the void; Q_out below the running maximum marks the peak;
-Q_out < Q_crit_fraction Q_max after the peak starts the stimulus decay (t_crit of Eq. 12);
+Q_out below Q_crit (``micturition.crit_flow``) after the peak starts the stimulus decay (t_crit
+of Eq. 12);
 Q_out = 0 while VOIDING ends the void, unless the contraction still builds (no Q_crit yet, S
 below S_FULL): then it interrupts the void (see ``_interrupted``), which ends at S_FULL if
 the flow has not come back. Outside an episode, Q_out > 0 is leaking.
@@ -57,6 +58,7 @@ from .micturition import (
     InputsError,
     IntegrationError,
     VoidMetrics,
+    crit_flow,
 )
 
 EPISODE = (CONTRACTION, VOIDING, RELAXATION)
@@ -323,7 +325,7 @@ class ExternalOutlet:
                 s.peak_found = True
             s.Q_max = max(s.Q_max, q)
             if s.peak_found and math.isnan(s.tau_crit):
-                if q < self.settings.Q_crit_fraction * s.Q_max:
+                if q < crit_flow(s.Q_max, self.inputs.Q_in, self.settings.Q_crit_fraction):
                     s.tau_crit, s.S_crit = tau, self._stimulus(tau)
 
     def _interrupted(self, tau: float) -> bool:

@@ -47,6 +47,18 @@ LEAK_RTOL = 1e-9
 MAX_TRANSITIONS = 100_000
 
 
+def crit_flow(Q_max: float, Q_in: float, fraction: float) -> float:
+    """Q_crit [m3/s] at which the stimulus starts to decay: Appendix B's Q_max / 20, taken on
+    the flow in excess of the inflow, Q_in + fraction (Q_max - Q_in).
+
+    With Q_in << Q_max (every void of the paper) this is Q_max / 20 to within Q_in. A void
+    whose peak flow is below 20 Q_in (a contraction that barely overcomes P_c) would never
+    reach Q_max / 20: its flow settles at Q_in with S = 1, a void that never ends
+    (docs/model.md, decision 30).
+    """
+    return Q_in + fraction * (Q_max - Q_in)
+
+
 class InputsError(ValueError):
     """An input or setting the cycle cannot run with; the message names it and its value."""
 
@@ -403,8 +415,10 @@ class Micturition:
             if not s.peak_found:
                 add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale), -1)
             elif math.isnan(s.tau_crit):
-                q_crit = st.Q_crit_fraction * s.Q_max
+                q_crit = crit_flow(s.Q_max, self.inputs.Q_in, st.Q_crit_fraction)
                 add("q_crit", lambda tau, y: self._flow(excess(tau, y) + P_c) - q_crit, -1)
+            if not s.peak_found and self.inputs.Q_in > 0.0:
+                add("stalled", lambda tau, y: self._stall(tau, pressure(tau, y[0] * scale)), 1)
         elif s.phase == LEAKING:  # draining down to the leak pressure
             target = self._leak_pressure() * (1.0 + LEAK_RTOL)
             add(
@@ -509,6 +523,9 @@ class Micturition:
             self._record_peak(tau)
         elif event == "q_crit":
             s.tau_crit, s.S_crit = tau, self._stimulus(tau)
+        elif event == "stalled":
+            self._record_peak(tau)
+            s.tau_crit, s.S_crit = tau, self._stimulus(tau)
         elif event == "flow_stop":
             self._end_void(tau)
         elif event == "failed":
@@ -534,6 +551,9 @@ class Micturition:
             self._start_flow(s.tau0)
         if s.phase == VOIDING and not s.peak_found and self._pressure_rate(s.tau0, s.V0) <= 0.0:
             self._record_peak(s.tau0)
+        if s.phase == VOIDING and not s.peak_found and self.inputs.Q_in > 0.0:
+            if self._stall(s.tau0, self._pressure(s.tau0, s.V0)) > 0.0:
+                self._apply_event("stalled", s.tau0)
 
     def _fill_or_leak(self, p: float) -> None:
         """Filling below the leak pressure of Eq. 14, steady leak at it, draining above it."""
@@ -574,6 +594,14 @@ class Micturition:
         s = self.state
         s.phase = VOIDING
         s.tau_flow_start = tau
+
+    def _stall(self, tau: float, P: float) -> float:
+        """Positive once a void is fully activated (S >= S_FULL) and still passes less than
+        the inflow, before any flow peak: it then fills while contracting, its pressure
+        rises towards P_c + alpha Q_in for ever and neither the peak nor Q_crit comes. Such
+        a void (a contraction that barely overcomes P_c) relaxes there instead."""
+        q_in = self.inputs.Q_in
+        return min(self._stimulus(tau) - S_FULL, (q_in - self._flow(P)) / q_in)
 
     def _record_peak(self, tau: float) -> None:
         s = self.state
