@@ -35,6 +35,7 @@ def run_figures(result, out: Path) -> None:
     if result.traces:
         _pv_loops(result.traces, out / "pv_loop.png")
         _urodynamics(result.traces, out / "urodynamics.png")
+        _pressure_flow(result.traces, _urethra_name(result.scenario), out / "pressure_flow.png")
     if result.scenario.obstruction is not None:
         from .report import target_table
 
@@ -125,6 +126,32 @@ def _urodynamics(traces, path):
     ax_q.set(ylabel="flow (ml/s)", title="urodynamic curves of selected voids (Fig. 15)")
     ax_p.set(ylabel="pressure (kPa)", xlabel="time since trigger (s)")
     ax_q.legend()
+    _save(fig, path)
+
+
+def _urethra_name(scenario) -> str:
+    urethra = getattr(scenario, "urethra", None)
+    return "internal linear urethra (Eq. 13)" if urethra is None else f"urethra {urethra['model']}"
+
+
+def _pressure_flow(traces, urethra: str, path):
+    """Bladder pressure against flow through each traced void: the urethra's signature."""
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for day, trace in sorted(traces.items()):
+        flowing = [s for s in trace if s["Q"] > 0.0]
+        ax.plot(
+            [s["Q"] / ML for s in flowing],
+            [s["P"] / 1e3 for s in flowing],
+            ".-",
+            ms=2,
+            label=f"tau = {day:g} d",
+        )
+    ax.set(
+        xlabel="flow Q (ml/s)",
+        ylabel="bladder pressure P (kPa)",
+        title=f"pressure-flow of traced voids, {urethra}",
+    )
+    ax.legend(fontsize=8)
     _save(fig, path)
 
 

@@ -135,6 +135,7 @@ def test_cmmg_run_writes_results_atomically(bladder_fmu, tmp_path, capsys):
         "collagen.png",
         "pv_loop.png",
         "urodynamics.png",
+        "pressure_flow.png",
     } <= names
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     header = (out / "cycles.csv").read_text().splitlines()[0].split(",")
