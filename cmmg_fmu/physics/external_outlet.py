@@ -36,9 +36,7 @@ External stimulus (``CycleSettings.external_stimulus``) is not supported in this
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
-
-from scipy.optimize import brentq
+from dataclasses import dataclass
 
 from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
@@ -50,15 +48,17 @@ from .micturition import (
     MAX_TRANSITIONS,
     RELAXATION,
     S_FULL,
-    S_OFF,
     VOIDING,
     CycleSettings,
     CycleState,
     Inputs,
     InputsError,
     IntegrationError,
-    VoidMetrics,
+    begin_episode,
     crit_flow,
+    passive_volume_at,
+    record_void,
+    start_relaxation,
 )
 
 EPISODE = (CONTRACTION, VOIDING, RELAXATION)
@@ -274,18 +274,7 @@ class ExternalOutlet:
 
     def _leak_onset_volume(self, V: float) -> float | None:
         """First volume >= V at which the passive pressure reaches P_c, or None."""
-        b, P_open = self.bladder, self.inputs.P_c
-        lam = b.stretch(V)
-        if b.passive_pressure(lam) >= P_open:
-            return V
-        lo = lam
-        while lo < 50.0:
-            hi = lo * 1.02 + 1e-3
-            if b.passive_pressure(hi) >= P_open:
-                root = brentq(lambda x: b.passive_pressure(x) - P_open, lo, hi, xtol=1e-14)
-                return b.volume(root)
-            lo = hi
-        return None
+        return passive_volume_at(self.bladder, V, self.inputs.P_c)
 
     # ----------------------------------------------------------------- transitions
     def _transition(self, seg: _Segment) -> None:
@@ -358,19 +347,9 @@ class ExternalOutlet:
 
     def _start_contraction(self) -> None:
         """A new episode: local time restarts at the trigger."""
-        s, b = self.state, self.bladder
+        s = self.state
         s.t_ref, s.tau0 = s.t_ref + s.tau0, 0.0
-        lam = b.stretch(s.V0)
-        s.phase = CONTRACTION
-        s.tau_flow_start, s.tau_crit, s.S_crit = math.nan, math.nan, 0.0
-        s.peak_found, s.Q_max, s.V_out_trigger = False, 0.0, s.V_out0
-        s.P_max = b.passive_pressure(lam)
-        s.onset = {
-            "P_fill_max": s.P_max,
-            "lambda_F": lam,
-            "lambda_m_F": lam / b.lambda_Rm,
-            "t_trigger": s.t_ref,
-        }
+        begin_episode(s, self.bladder)
 
     def _start_flow(self, tau: float) -> None:
         s = self.state
@@ -378,32 +357,8 @@ class ExternalOutlet:
         s.Q_max = max(s.Q_max, self.inputs.Q_out)
 
     def _end_void(self, tau: float) -> None:
-        s, b = self.state, self.bladder
-        lam = b.stretch(s.V0)
-        volume = s.V_out0 - s.V_out_trigger
-        duration = tau - s.tau_flow_start
-        s.last = asdict(
-            VoidMetrics(
-                volume=volume,
-                residual=s.V0,
-                duration=duration,
-                Q_max=s.Q_max,
-                Q_mean=volume / duration if duration > 0.0 else 0.0,
-                P_max=s.P_max,
-                lambda_V=lam,
-                lambda_m_V=lam / b.lambda_Rm,
-                t_end=s.t_ref + tau,
-                **s.onset,
-            )
-        )
-        s.cycle_count += 1
-        s.armed = True
+        record_void(self.state, self.bladder, tau)
         self._start_relaxation(tau)
 
     def _start_relaxation(self, tau: float) -> None:
-        s, st = self.state, self.settings
-        if math.isnan(s.tau_crit):
-            s.S_crit = self._stimulus(tau)
-            s.tau_crit = tau
-        s.phase = RELAXATION
-        s.tau_relax_end = s.tau_crit + st.k_m2 * max(s.S_crit / S_OFF - 1.0, 0.0) ** 0.25
+        start_relaxation(self.state, self.settings, tau, self._stimulus(tau))

@@ -163,6 +163,68 @@ class CycleState:
         return cls(**{k: v for k, v in data.items() if k in names})
 
 
+def passive_volume_at(b: Bladder, V: float, P: float) -> float | None:
+    """First volume >= V [m3] at which the passive pressure reaches P [Pa], or None."""
+    lam = b.stretch(V)
+    if b.passive_pressure(lam) >= P:
+        return V
+    lo = lam
+    while lo < 50.0:
+        hi = lo * 1.02 + 1e-3
+        if b.passive_pressure(hi) >= P:
+            root = brentq(lambda x: b.passive_pressure(x) - P, lo, hi, xtol=1e-14)
+            return b.volume(root)
+        lo = hi
+    return None
+
+
+def begin_episode(s: CycleState, b: Bladder) -> None:
+    """Start a contraction at the segment origin (t_ref already at the trigger)."""
+    lam = b.stretch(s.V0)
+    s.phase = CONTRACTION
+    s.tau_flow_start, s.tau_crit, s.S_crit = math.nan, math.nan, 0.0
+    s.peak_found, s.Q_max, s.V_out_trigger = False, 0.0, s.V_out0
+    s.P_max = b.passive_pressure(lam)
+    s.onset = {
+        "P_fill_max": s.P_max,
+        "lambda_F": lam,
+        "lambda_m_F": lam / b.lambda_Rm,
+        "t_trigger": s.t_ref,
+    }
+
+
+def record_void(s: CycleState, b: Bladder, tau: float) -> None:
+    """Record the void that ends at local time tau (flow stop) and re-arm the trigger."""
+    lam = b.stretch(s.V0)
+    volume = s.V_out0 - s.V_out_trigger
+    duration = tau - s.tau_flow_start
+    s.last = asdict(
+        VoidMetrics(
+            volume=volume,
+            residual=s.V0,
+            duration=duration,
+            Q_max=s.Q_max,
+            Q_mean=volume / duration if duration > 0.0 else 0.0,
+            P_max=s.P_max,
+            lambda_V=lam,
+            lambda_m_V=lam / b.lambda_Rm,
+            t_end=s.t_ref + tau,
+            **s.onset,
+        )
+    )
+    s.cycle_count += 1
+    s.armed = True
+
+
+def start_relaxation(s: CycleState, st: CycleSettings, tau: float, S: float) -> None:
+    """Relax from local time tau, where the stimulus is S: Eq. 12's decay from t_crit (set
+    here if Q_crit never came) down to S_OFF."""
+    if math.isnan(s.tau_crit):
+        s.S_crit, s.tau_crit = S, tau
+    s.phase = RELAXATION
+    s.tau_relax_end = s.tau_crit + st.k_m2 * max(s.S_crit / S_OFF - 1.0, 0.0) ** 0.25
+
+
 class _Segment:
     """A piece of trajectory from local time ``tau0``; ``eval(tau)`` gives (V, V_out)."""
 
@@ -378,18 +440,7 @@ class Micturition:
 
     def _leak_onset_volume(self, V: float) -> float | None:
         """First volume >= V at which the passive pressure reaches Eq. 14's, or None."""
-        b, P_c = self.bladder, self._leak_pressure()
-        lam = b.stretch(V)
-        if b.passive_pressure(lam) >= P_c:
-            return V
-        lo = lam
-        while lo < 50.0:
-            hi = lo * 1.02 + 1e-3
-            if b.passive_pressure(hi) >= P_c:
-                root = brentq(lambda x: b.passive_pressure(x) - P_c, lo, hi, xtol=1e-14)
-                return b.volume(root)
-            lo = hi
-        return None
+        return passive_volume_at(self.bladder, V, self._leak_pressure())
 
     def _events(self, pressure) -> list:
         """Terminal event functions of the current phase, each with a ``name`` attribute;
@@ -576,19 +627,8 @@ class Micturition:
 
     def _start_contraction(self) -> None:
         """A new episode: local time restarts at the trigger."""
-        s, b = self.state, self.bladder
         self._rebase()
-        lam = b.stretch(s.V0)
-        s.phase = CONTRACTION
-        s.tau_flow_start, s.tau_crit, s.S_crit = math.nan, math.nan, 0.0
-        s.peak_found, s.Q_max, s.V_out_trigger = False, 0.0, s.V_out0
-        s.P_max = b.passive_pressure(lam)
-        s.onset = {
-            "P_fill_max": s.P_max,
-            "lambda_F": lam,
-            "lambda_m_F": lam / b.lambda_Rm,
-            "t_trigger": s.t_ref,
-        }
+        begin_episode(self.state, self.bladder)
 
     def _start_flow(self, tau: float) -> None:
         s = self.state
@@ -611,32 +651,8 @@ class Micturition:
         s.Q_max = max(s.Q_max, self._flow(P))
 
     def _end_void(self, tau: float) -> None:
-        s, b = self.state, self.bladder
-        lam = b.stretch(s.V0)
-        volume = s.V_out0 - s.V_out_trigger
-        duration = tau - s.tau_flow_start
-        s.last = asdict(
-            VoidMetrics(
-                volume=volume,
-                residual=s.V0,
-                duration=duration,
-                Q_max=s.Q_max,
-                Q_mean=volume / duration if duration > 0.0 else 0.0,
-                P_max=s.P_max,
-                lambda_V=lam,
-                lambda_m_V=lam / b.lambda_Rm,
-                t_end=s.t_ref + tau,
-                **s.onset,
-            )
-        )
-        s.cycle_count += 1
-        s.armed = True
+        record_void(self.state, self.bladder, tau)
         self._start_relaxation(tau)
 
     def _start_relaxation(self, tau: float) -> None:
-        s, st = self.state, self.settings
-        if math.isnan(s.tau_crit):
-            s.S_crit = self._stimulus(tau)
-            s.tau_crit = tau
-        s.phase = RELAXATION
-        s.tau_relax_end = s.tau_crit + st.k_m2 * max(s.S_crit / S_OFF - 1.0, 0.0) ** 0.25
+        start_relaxation(self.state, self.settings, tau, self._stimulus(tau))
