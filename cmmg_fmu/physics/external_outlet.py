@@ -38,7 +38,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
 from .micturition import (
     CONTRACTION,
@@ -49,6 +48,7 @@ from .micturition import (
     RELAXATION,
     S_FULL,
     VOIDING,
+    CycleBase,
     CycleSettings,
     CycleState,
     Inputs,
@@ -96,7 +96,7 @@ class _Segment:
         return max(self.V0 + self.q_net * dt, 0.0), self.V_out0 + self.q_out * dt
 
 
-class ExternalOutlet:
+class ExternalOutlet(CycleBase):
     """The micturition cycle of one bladder whose outflow is the input ``Q_out``."""
 
     def __init__(
@@ -190,31 +190,7 @@ class ExternalOutlet:
         seg = self._current()
         return math.inf if seg.event is None else self.state.t_ref + seg.tau_stop
 
-    def can_void(self) -> bool:
-        """Can a full contraction void to lambda_m_h - leak_exit_margin against P_c?"""
-        b = self.bladder
-        lam = b.lambda_Rm * (b.lambda_m_h - self.settings.leak_exit_margin)
-        return b.pressure(lam, 1.0) > self.inputs.P_c
-
-    def get_state(self) -> dict:
-        """The whole state as plain data (JSON-serialisable)."""
-        return self.state.to_dict()
-
-    def set_state(self, data: dict) -> None:
-        """Restore a state from ``get_state``; parameters and inputs must be restored too."""
-        self.state = CycleState.from_dict(data)
-        self._segment = None
-
     # ----------------------------------------------------------------- stimulus, pressure
-    def _stimulus(self, tau: float) -> float:
-        """Stimulus S at local time tau (Eq. 12)."""
-        s = self.state
-        if s.phase in (FILLING, LEAKING):
-            return 0.0
-        if tau >= s.tau_crit:  # False while tau_crit is nan
-            return stimulus_decay(tau - s.tau_crit, s.S_crit, self.settings.k_m2)
-        return stimulus_ramp(tau, self.settings.k_m1)
-
     def _pressure(self, tau: float) -> float:
         V, _, _ = self._volumes(tau)
         b = self.bladder

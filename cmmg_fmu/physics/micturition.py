@@ -235,7 +235,44 @@ class _Segment:
         return self._evaluate(min(max(tau, self.tau0), self.tau_stop))
 
 
-class Micturition:
+class CycleBase:
+    """What both cycles share (``Micturition`` here, ``external_outlet.ExternalOutlet``):
+    the state, the trigger's re-arming test and Eq. 12's stimulus within an episode."""
+
+    bladder: Bladder
+    inputs: Inputs
+    settings: CycleSettings
+    state: CycleState
+
+    def can_void(self) -> bool:
+        """Can a full contraction void to lambda_m_h - leak_exit_margin against P_c?
+
+        The paper's end of the leaky phase (Section 4.2, MODEL_NOTES item 8).
+        """
+        b = self.bladder
+        lam = b.lambda_Rm * (b.lambda_m_h - self.settings.leak_exit_margin)
+        return b.pressure(lam, 1.0) > self.inputs.P_c
+
+    def get_state(self) -> dict:
+        """The whole state as plain data (JSON-serialisable)."""
+        return self.state.to_dict()
+
+    def set_state(self, data: dict) -> None:
+        """Restore a state from ``get_state``; parameters and inputs must be restored too."""
+        self.state = CycleState.from_dict(data)
+        self._segment = None
+
+    def _stimulus(self, tau: float) -> float:
+        """Stimulus S at local time tau of Eq. 12: 0 outside an episode, the ramp, the decay."""
+        s = self.state
+        if s.phase in (FILLING, LEAKING):
+            return 0.0
+        if tau >= s.tau_crit:  # False while tau_crit is nan
+            return stimulus_decay(tau - s.tau_crit, s.S_crit, self.settings.k_m2)
+        return stimulus_ramp(tau, self.settings.k_m1)
+
+
+class Micturition(CycleBase):
     """The micturition cycle of one bladder, advanced in time by ``advance``."""
 
     def __init__(
@@ -322,35 +359,12 @@ class Micturition:
             return math.inf
         return self.state.t_ref + seg.tau_stop
 
-    def can_void(self) -> bool:
-        """Can a full contraction void to lambda_m_h - leak_exit_margin against P_c?
-
-        The paper's end of the leaky phase (Section 4.2, MODEL_NOTES item 8).
-        """
-        b = self.bladder
-        lam = b.lambda_Rm * (b.lambda_m_h - self.settings.leak_exit_margin)
-        return b.pressure(lam, 1.0) > self.inputs.P_c
-
-    def get_state(self) -> dict:
-        """The whole state as plain data (JSON-serialisable)."""
-        return self.state.to_dict()
-
-    def set_state(self, data: dict) -> None:
-        """Restore a state from ``get_state``; parameters and inputs must be restored too."""
-        self.state = CycleState.from_dict(data)
-        self._segment = None
-
     # ----------------------------------------------------------------- stimulus and flow
     def _stimulus(self, tau: float) -> float:
         """Stimulus S at local time tau (Eq. 12, or the external input)."""
-        s = self.state
         if self.settings.external_stimulus:
             return self.inputs.stimulus
-        if s.phase in (FILLING, LEAKING):
-            return 0.0
-        if tau >= s.tau_crit:  # False while tau_crit is nan
-            return stimulus_decay(tau - s.tau_crit, s.S_crit, self.settings.k_m2)
-        return stimulus_ramp(tau, self.settings.k_m1)
+        return super()._stimulus(tau)
 
     def _stimulus_rate(self, tau: float) -> float:
         s, st = self.state, self.settings
