@@ -38,7 +38,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from .membrane import Bladder, radius_from_volume
+from .membrane import Bladder
 from .micturition import (
     CONTRACTION,
     FILLING,
@@ -160,30 +160,8 @@ class ExternalOutlet(CycleBase):
         self._flow_transitions(tau)
         self._dispatch()
 
-    def volumes(self) -> tuple[float, float, float]:
-        """(V, cumulative outflow, cumulative inflow) in m3 at the current time."""
-        return self._volumes(self.state.t - self.state.t_ref)
-
-    def outputs(self) -> dict[str, float]:
-        """Observable quantities at the current time (SI units); Q is the outflow passed."""
-        V, V_out, V_in = self.volumes()
-        lam = self.bladder.stretch(V)
-        S = self._stimulus(self.state.t - self.state.t_ref)
-        P_pass = self.bladder.passive_pressure(lam)
-        P_act = self.bladder.active_pressure(lam, S)
-        return {
-            "P": P_pass + P_act,
-            "Q": self._current().q_out,
-            "V": V,
-            "R": radius_from_volume(V),
-            "lambda": lam,
-            "lambda_m": lam / self.bladder.lambda_Rm,
-            "S": S,
-            "P_passive": P_pass,
-            "P_active": P_act,
-            "V_outflow": V_out,
-            "V_inflow": V_in,
-        }
+    def _outflow(self, P: float) -> float:
+        return self._current().q_out
 
     def next_event_time(self) -> float:
         """Time (s) of the next event at constant inputs; inf if none."""

@@ -237,12 +237,41 @@ class _Segment:
 
 class CycleBase:
     """What both cycles share (``Micturition`` here, ``external_outlet.ExternalOutlet``):
-    the state, the trigger's re-arming test and Eq. 12's stimulus within an episode."""
+    the observables, the trigger's re-arming test, the state and Eq. 12's stimulus within an
+    episode. A cycle provides ``_volumes(tau)`` (V, V_out, V_in at local time tau) and
+    ``_outflow(P)`` (the flow passed at pressure P)."""
 
     bladder: Bladder
     inputs: Inputs
     settings: CycleSettings
     state: CycleState
+
+    def volumes(self) -> tuple[float, float, float]:
+        """(V, cumulative outflow, cumulative inflow) in m3 at the current time."""
+        return self._volumes(self.state.t - self.state.t_ref)
+
+    def outputs(self) -> dict[str, float]:
+        """Observable quantities at the current time (SI units); Q is the outflow."""
+        V, V_out, V_in = self.volumes()
+        b = self.bladder
+        lam = b.stretch(V)
+        S = self._stimulus(self.state.t - self.state.t_ref)
+        P_pass = b.passive_pressure(lam)
+        P_act = b.active_pressure(lam, S)
+        P = P_pass + P_act
+        return {
+            "P": P,
+            "Q": self._outflow(P),
+            "V": V,
+            "R": radius_from_volume(V),
+            "lambda": lam,
+            "lambda_m": lam / b.lambda_Rm,
+            "S": S,
+            "P_passive": P_pass,
+            "P_active": P_act,
+            "V_outflow": V_out,
+            "V_inflow": V_in,
+        }
 
     def can_void(self) -> bool:
         """Can a full contraction void to lambda_m_h - leak_exit_margin against P_c?
@@ -325,32 +354,9 @@ class Micturition(CycleBase):
         self.bladder, self.inputs, self.settings = new
         self._dispatch()
 
-    def volumes(self) -> tuple[float, float, float]:
-        """(V, cumulative outflow, cumulative inflow) in m3 at the current time."""
-        return self._volumes(self.state.t - self.state.t_ref)
-
-    def outputs(self) -> dict[str, float]:
-        """Observable quantities at the current time (SI units)."""
-        V, V_out, V_in = self.volumes()
-        lam = self.bladder.stretch(V)
-        S = self._stimulus(self.state.t - self.state.t_ref)
-        P_pass = self.bladder.passive_pressure(lam)
-        P_act = self.bladder.active_pressure(lam, S)
-        P = P_pass + P_act
+    def _outflow(self, P: float) -> float:
         steady = self.state.phase == LEAKING and self.state.leak_steady
-        return {
-            "P": P,
-            "Q": self.inputs.Q_in if steady else self._flow(P),
-            "V": V,
-            "R": radius_from_volume(V),
-            "lambda": lam,
-            "lambda_m": lam / self.bladder.lambda_Rm,
-            "S": S,
-            "P_passive": P_pass,
-            "P_active": P_act,
-            "V_outflow": V_out,
-            "V_inflow": V_in,
-        }
+        return self.inputs.Q_in if steady else self._flow(P)
 
     def next_event_time(self) -> float:
         """Time (s) of the next event of the cycle at constant inputs; inf if none."""
