@@ -270,8 +270,10 @@ def _calibrate_group(sc, fmu: Path, args) -> int:
 def _scenarios(args) -> int:
     from .scenario import listing
 
-    for name, description in listing(args.dir).items():
-        print(f"{name:<16} {description}")
+    found = listing(args.dir)
+    width = max(map(len, found), default=0)
+    for name, description in found.items():
+        print(f"{name:<{width}}  {description}")
     return 0
 
 
