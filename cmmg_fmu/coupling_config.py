@@ -25,8 +25,9 @@ has the named variables with the right causality.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
+
+from .schema import check_table, number, positive
 
 #: Built-in urethra models: name -> (slave name for fmu_build, FMU file name).
 URETHRA_MODELS = {
@@ -41,15 +42,8 @@ class CouplingError(ValueError):
     """A bad [urethra] or [inflow] table; the message names the file, key and value."""
 
 
-def _positive(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
-
-
 def _number_table(x) -> bool:
-    return isinstance(x, dict) and all(
-        isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-        for v in x.values()
-    )
+    return isinstance(x, dict) and all(number(v) for v in x.values())
 
 
 _STR = (lambda x: isinstance(x, str) and x != "", "a non-empty string")
@@ -65,8 +59,8 @@ URETHRA_KEYS = {
     "flow_variable": (*_STR, "Q"),
     "parameters": (*_NUMBERS, {}),
     "obstruction": (*_NUMBERS, None),
-    "coupling_step": (_positive, "a step in s > 0", 0.01),
-    "opening_pressure": (_positive, "a pressure in Pa > 0", None),
+    "coupling_step": (positive, "a step in s > 0", 0.01),
+    "opening_pressure": (positive, "a pressure in Pa > 0", None),
 }
 INFLOW_KEYS = {
     "csv": (*_STR, None),
@@ -82,27 +76,8 @@ INFLOW_KEYS = {
     ),
     "variable": (*_STR, "Q_in"),
     "parameters": (*_NUMBERS, {}),
-    "sample_step": (_positive, "a step in s > 0", 600.0),
+    "sample_step": (positive, "a step in s > 0", 600.0),
 }
-
-
-def _table(data, name: str, keys: dict, source: str) -> dict:
-    if not isinstance(data, dict):
-        raise CouplingError(f"{source}: [{name}] must be a table")
-    for key in data:
-        if key not in keys:
-            raise CouplingError(f"{source}: unknown key '{name}.{key}'; allowed: {', '.join(keys)}")
-    out = {}
-    for key, (check, allowed, default) in keys.items():
-        if key not in data:
-            out[key] = default
-            continue
-        if not check(data[key]):
-            raise CouplingError(
-                f"{source}: {name}.{key} = {data[key]!r} is not allowed; expected {allowed}"
-            )
-        out[key] = data[key]
-    return out
 
 
 def _resolve(path: str, source: str) -> str:
@@ -112,7 +87,7 @@ def _resolve(path: str, source: str) -> str:
 
 def parse_urethra(data, source: str, obstructed: bool) -> dict | None:
     """The validated [urethra] table, or None for the internal urethra."""
-    u = _table(data, "urethra", URETHRA_KEYS, source)
+    u = check_table(data, URETHRA_KEYS, source, CouplingError, "urethra")
     if u["model"] == "internal":
         extra = [k for k in data if k != "model"]
         if extra:
@@ -142,7 +117,7 @@ def parse_urethra(data, source: str, obstructed: bool) -> dict | None:
 
 def parse_inflow(data, source: str) -> dict | None:
     """The validated [inflow] table (exactly one of csv or fmu)."""
-    f = _table(data, "inflow", INFLOW_KEYS, source)
+    f = check_table(data, INFLOW_KEYS, source, CouplingError, "inflow")
     if (f["csv"] is None) == (f["fmu"] is None):
         raise CouplingError(f"{source}: [inflow] needs exactly one of 'csv' or 'fmu'")
     if f["csv"] is not None:

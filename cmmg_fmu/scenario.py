@@ -14,28 +14,17 @@ from .coupling_config import CouplingError, parse_inflow, parse_urethra
 from .parameters import get as get_parameter_set
 from .parameters import read_toml
 from .physics.growth import GROWTH_LAWS
+from .schema import REQUIRED, check_table, non_negative, number, positive
 
 
 class ScenarioError(ValueError):
     """A scenario file that cannot be run; the message names the file and the key."""
 
 
-def _positive(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x > 0
-
-
-def _finite(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _non_negative(x) -> bool:
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x) and x >= 0
-
-
-# table -> key -> (check, what is allowed, default; None = required)
+# table -> key -> (check, what is allowed, default or REQUIRED)
 SCHEMA: dict[str, dict[str, tuple]] = {
     "": {
-        "name": (lambda x: isinstance(x, str) and x != "", "a non-empty string", None),
+        "name": (lambda x: isinstance(x, str) and x != "", "a non-empty string", REQUIRED),
         "description": (lambda x: isinstance(x, str), "a string", ""),
         "parameter_set": (
             lambda x: isinstance(x, str),
@@ -44,14 +33,14 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         ),
     },
     "protocol": {
-        "sham_days": (_non_negative, "a number of days >= 0", 7.0),
-        "days": (_positive, "a number of days > 0", 56.0),
+        "sham_days": (non_negative, "a number of days >= 0", 7.0),
+        "days": (positive, "a number of days > 0", 56.0),
     },
     "obstruction": {
-        "P_c": (_non_negative, "a cut-off pressure in Pa >= 0", None),
-        "alpha": (_positive, "a urethral resistance in Pa.s/m3 > 0", None),
+        "P_c": (non_negative, "a cut-off pressure in Pa >= 0", REQUIRED),
+        "alpha": (positive, "a urethral resistance in Pa.s/m3 > 0", REQUIRED),
         "release_day": (
-            _positive,
+            positive,
             "days after tau = 0 at which P_c and alpha return to the "
             "parameter set's (de-obstruction), > 0",
             0.0,
@@ -59,21 +48,21 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     },
     "growth": {
         "law": (lambda x: x in GROWTH_LAWS, f"one of {', '.join(GROWTH_LAWS)}", "GF1"),
-        "alpha_c": (_non_negative, "a rate >= 0 per time unit", None),
-        "alpha_m": (_non_negative, "a rate >= 0 per time unit", None),
-        "beta_m": (_non_negative, "a rate >= 0 per time unit", None),
-        "time_unit_days": (_positive, "days per time unit of the rates, > 0", 7.0),
+        "alpha_c": (non_negative, "a rate >= 0 per time unit", REQUIRED),
+        "alpha_m": (non_negative, "a rate >= 0 per time unit", REQUIRED),
+        "beta_m": (non_negative, "a rate >= 0 per time unit", REQUIRED),
+        "time_unit_days": (positive, "days per time unit of the rates, > 0", 7.0),
         "m_smc_max": (
-            lambda x: _finite(x) and x > 1.0,
+            lambda x: number(x) and x > 1.0,
             "the bound of the SMC mass density relative to sham, a number > 1 "
             "(omit it for the paper's unbounded growth)",
             math.inf,
         ),
     },
     "output": {
-        "leaky_step_hours": (_positive, "hours > 0", 1.0),
+        "leaky_step_hours": (positive, "hours > 0", 1.0),
         "trace_days": (
-            lambda x: isinstance(x, list) and all(_finite(d) for d in x),
+            lambda x: isinstance(x, list) and all(number(d) for d in x),
             "a list of days after tau = 0 (negative: a sham void before the obstruction)",
             [0.0, 7.0, 14.0, 28.0, 56.0],
         ),
@@ -129,28 +118,12 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
             )
     values: dict = {}
     for table, keys in SCHEMA.items():
-        section = data if table == "" else data.get(table, {})
-        if table and not isinstance(section, dict):
-            raise ScenarioError(f"{source}: [{table}] must be a table")
         if table == "obstruction" and table not in data:
             continue
-        for key in section:
-            if key not in keys and not (table == "" and key in TABLES):
-                raise ScenarioError(
-                    f"{source}: unknown key {_name(table, key)!r}; allowed: {', '.join(keys)}"
-                )
-        for key, (check, allowed, default) in keys.items():
-            if key not in section:
-                if default is None:
-                    raise ScenarioError(f"{source}: missing key {_name(table, key)!r} ({allowed})")
-                values[_name(table, key)] = default
-                continue
-            value = section[key]
-            if not check(value):
-                raise ScenarioError(
-                    f"{source}: {_name(table, key)} = {value!r} is not allowed; expected {allowed}"
-                )
-            values[_name(table, key)] = value
+        section = data if table == "" else data.get(table, {})
+        ignore = TABLES if table == "" else ()
+        checked = check_table(section, keys, source, ScenarioError, table, ignore)
+        values |= {(f"{table}.{k}" if table else k): v for k, v in checked.items()}
     overrides = data.get("parameters", {})
     if not isinstance(overrides, dict):
         raise ScenarioError(f"{source}: [parameters] must be a table of parameter values")
@@ -191,10 +164,6 @@ def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
     )
 
 
-def _name(table: str, key: str) -> str:
-    return f"{table}.{key}" if table else key
-
-
 def _check_parameter_set(name: str, overrides: dict, source: str) -> None:
     try:
         pset = get_parameter_set(name)
@@ -206,7 +175,7 @@ def _check_parameter_set(name: str, overrides: dict, source: str) -> None:
                 f"{source}: unknown key 'parameters.{key}'; allowed: the "
                 f"parameters of set {name!r} ({', '.join(sorted(pset))})"
             )
-        if not _non_negative(value):
+        if not non_negative(value):
             raise ScenarioError(
                 f"{source}: parameters.{key} = {value!r} is not allowed; "
                 "expected a number >= 0 in SI units"

@@ -9,6 +9,7 @@ import math
 
 from .coupling_config import INFLOW_KEYS, URETHRA_KEYS
 from .scenario import SCHEMA
+from .schema import REQUIRED
 
 INTRO = """# Scenario files
 
@@ -23,9 +24,11 @@ relative to the scenario file. Units are SI unless the key says otherwise (days,
 """
 
 
-def _default(value, none: str) -> str:
+def _default(value) -> str:
+    if value is REQUIRED:
+        return "required"
     if value is None:
-        return none
+        return "not set"
     if isinstance(value, float) and math.isinf(value):
         return "none (unbounded)"
     if isinstance(value, str):
@@ -35,13 +38,13 @@ def _default(value, none: str) -> str:
     return f"{value}" if value != {} else "{}"
 
 
-def _table(title: str, keys: dict, note: str = "", none: str = "required") -> list[str]:
+def _table(title: str, keys: dict, note: str = "") -> list[str]:
     lines = [f"## {title}", ""]
     if note:
         lines += [note, ""]
     lines += ["| key | allowed | default |", "| --- | --- | --- |"]
     for key, (_check, allowed, default) in keys.items():
-        lines.append(f"| `{key}` | {allowed} | {_default(default, none)} |")
+        lines.append(f"| `{key}` | {allowed} | {_default(default)} |")
     return lines + [""]
 
 
@@ -57,14 +60,12 @@ def scenario_reference() -> str:
         "`opening_pressure` defaults to the pressure at which the urethra passes Q_in "
         "(brentq on the urethra FMU); `obstruction` is required for a user's FMU "
         "(docs/model.md, decisions 25-26).",
-        none="not set",
     )
     lines += _table(
         "[inflow]",
         INFLOW_KEYS,
         "Exactly one of `csv` or `fmu`; without the table Q_in is the parameter set's "
         "(docs/model.md, decision 27).",
-        none="not set",
     )
     return "\n".join(lines).rstrip("\n") + "\n"
 

@@ -23,6 +23,7 @@ from .parameters import get as get_parameter_set
 from .parameters import read_toml
 from .physics.growth import GROWTH_LAWS
 from .report import timeline
+from .schema import REQUIRED, check_table, number
 
 METHODS = ("grid", "latin", "sobol")
 #: Columns of a master row (cmmg_fmu.master RunResult.rows) that a sweep can record.
@@ -91,12 +92,12 @@ def load(path: str | Path) -> Sweep:
     return from_dict(read_toml(path, SweepError, "sweep file"), str(path))
 
 
-# key -> (check, what is allowed, default; None = required)
+# key -> (check, what is allowed, default or REQUIRED)
 TOP: dict[str, tuple] = {
-    "name": (lambda x: isinstance(x, str) and x != "", "a non-empty string", None),
+    "name": (lambda x: isinstance(x, str) and x != "", "a non-empty string", REQUIRED),
     "description": (lambda x: isinstance(x, str), "a string", ""),
-    "scenario": (lambda x: isinstance(x, str) and x != "", "a scenario file path", None),
-    "method": (lambda x: x in METHODS, f"one of {', '.join(METHODS)}", None),
+    "scenario": (lambda x: isinstance(x, str) and x != "", "a scenario file path", REQUIRED),
+    "method": (lambda x: x in METHODS, f"one of {', '.join(METHODS)}", REQUIRED),
     "samples": (
         lambda x: _int(x) and x > 0,
         "an integer > 0 (latin: the number of samples; sobol: N, a power of 2, giving "
@@ -113,12 +114,12 @@ TOP: dict[str, tuple] = {
         list(DEFAULT_METRICS),
     ),
     "metrics_day": (
-        lambda x: _number(x) and x >= 0,
+        lambda x: number(x) and x >= 0,
         "days after tau = 0 >= 0 (the first void on or after it is measured)",
         28.0,
     ),
     "sample_timeout_s": (
-        lambda x: _number(x) and x > 0,
+        lambda x: number(x) and x > 0,
         "seconds > 0 of wall time after which a sample is stopped and recorded as an error",
         math.inf,
     ),
@@ -130,14 +131,14 @@ TOP: dict[str, tuple] = {
     "parameter": (
         lambda x: isinstance(x, list) and x and all(isinstance(p, dict) for p in x),
         "one or more [[parameter]] tables",
-        None,
+        REQUIRED,
     ),
 }
 
 
 def from_dict(data: dict, source: str = "<sweep>") -> Sweep:
     """Validate a sweep given as a dict (the parsed TOML)."""
-    v = _top_level(data, source)
+    v = check_table(data, TOP, source, SweepError)
     scenario_path = str(Path(source).parent / v["scenario"])
     base = read_toml(scenario_path, SweepError, f"scenario file (key 'scenario' of {source})")
     base = _merge_overrides(base, v["overrides"], source)
@@ -177,30 +178,8 @@ def from_dict(data: dict, source: str = "<sweep>") -> Sweep:
     )
 
 
-def _number(x) -> bool:
-    """A finite int or float (TOML booleans are not numbers here)."""
-    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
-
-
 def _int(x) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
-
-
-def _top_level(data: dict, source: str) -> dict:
-    for key in data:
-        if key not in TOP:
-            raise SweepError(f"{source}: unknown key {key!r}; allowed: {', '.join(TOP)}")
-    values = {}
-    for key, (check, allowed, default) in TOP.items():
-        if key not in data:
-            if default is None:
-                raise SweepError(f"{source}: missing key {key!r} ({allowed})")
-            values[key] = default
-        elif not check(data[key]):
-            raise SweepError(f"{source}: {key} = {data[key]!r} is not allowed; expected {allowed}")
-        else:
-            values[key] = data[key]
-    return values
 
 
 def _check_method_keys(v: dict, data: dict, source: str) -> None:
@@ -252,7 +231,7 @@ def _parameter(p: dict, i: int, method: str, base, source: str) -> Parameter:
     if key in CATEGORICAL:
         raise SweepError(f"{where}: {key} is categorical; give values = [...] (grid only)")
     low, high = p.get("min"), p.get("max")
-    if not (_number(low) and _number(high) and low < high):
+    if not (number(low) and number(high) and low < high):
         raise SweepError(
             f"{where}: {key} needs numbers min < max (got min = {low!r}, max = {high!r})"
         )
@@ -276,7 +255,7 @@ def _explicit(p: dict, key: str, method: str, where: str) -> Parameter:
         ok = isinstance(values, list) and values and all(x in CATEGORICAL[key] for x in values)
         allowed = f"a list of {', '.join(CATEGORICAL[key])}"
     else:
-        ok = isinstance(values, list) and values and all(_number(x) for x in values)
+        ok = isinstance(values, list) and values and all(number(x) for x in values)
         allowed = "a non-empty list of numbers"
     if not ok:
         raise SweepError(
