@@ -44,7 +44,6 @@ from .micturition import (
     FILLING,
     LEAK_RTOL,
     LEAKING,
-    MAX_TRANSITIONS,
     RELAXATION,
     S_FULL,
     VOIDING,
@@ -53,7 +52,6 @@ from .micturition import (
     CycleState,
     Inputs,
     InputsError,
-    IntegrationError,
     begin_episode,
     crit_flow,
     passive_volume_at,
@@ -127,19 +125,9 @@ class ExternalOutlet(CycleBase):
 
     # ----------------------------------------------------------------- public interface
     def advance(self, t_end: float) -> None:
-        """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
-        s = self.state
-        for _ in range(MAX_TRANSITIONS):
-            seg = self._current()
-            if s.t_ref + seg.tau_stop > t_end:
-                s.t = t_end
-                self._sample_pressure(t_end - s.t_ref)
-                return
-            s.t = s.t_ref + seg.tau_stop
-            self._transition(seg)
-        raise IntegrationError(
-            f"more than {MAX_TRANSITIONS} events before t = {t_end} s (phase {s.phase})"
-        )
+        """Advance the cycle to time ``t_end`` (s); P_max samples the pressure there."""
+        super().advance(t_end)
+        self._sample_pressure(t_end - self.state.t_ref)
 
     def update(
         self,

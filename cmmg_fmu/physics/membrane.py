@@ -116,15 +116,7 @@ class Bladder:
         """Active pressure p_act in Pa (Eq. 25) at tissue stretch ``lam`` and stimulus S."""
         if stimulus <= 0.0 or lam <= 0.0:
             return 0.0
-        sigma = active_stress(
-            lam / self.lambda_Rm,
-            stimulus,
-            self.m_smc,
-            self.k_act,
-            self.lambda_m_min,
-            self.lambda_m_max,
-        )
-        return self._geometry / lam**3 * sigma
+        return self._geometry / lam**3 * self._active_stress(lam, stimulus)
 
     def pressure(self, lam: float, stimulus: float = 0.0) -> float:
         """Total transmural pressure in Pa (Eqs. 23 and 25): passive_pressure + active_pressure,
@@ -135,7 +127,11 @@ class Bladder:
         passive = geometry * self.passive_stress(lam)
         if stimulus <= 0.0:
             return passive
-        sigma = active_stress(
+        return passive + geometry * self._active_stress(lam, stimulus)
+
+    def _active_stress(self, lam: float, stimulus: float) -> float:
+        """SMC stress in Pa (Eq. 11) at tissue stretch ``lam`` and stimulus S."""
+        return active_stress(
             lam / self.lambda_Rm,
             stimulus,
             self.m_smc,
@@ -143,7 +139,6 @@ class Bladder:
             self.lambda_m_min,
             self.lambda_m_max,
         )
-        return passive + geometry * sigma
 
     def trigger_volume(self) -> float:
         """Volume in m3 at which the SMC stretch reaches lambda_m,h (the void trigger)."""

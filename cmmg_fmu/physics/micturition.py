@@ -238,13 +238,28 @@ class _Segment:
 class CycleBase:
     """What both cycles share (``Micturition`` here, ``external_outlet.ExternalOutlet``):
     the observables, the trigger's re-arming test, the state and Eq. 12's stimulus within an
-    episode. A cycle provides ``_volumes(tau)`` (V, V_out, V_in at local time tau) and
+    episode, and ``advance``. A cycle provides ``_current()`` (its segment, built if need be),
+    ``_transition(seg)``, ``_volumes(tau)`` (V, V_out, V_in at local time tau) and
     ``_outflow(P)`` (the flow passed at pressure P)."""
 
     bladder: Bladder
     inputs: Inputs
     settings: CycleSettings
     state: CycleState
+
+    def advance(self, t_end: float) -> None:
+        """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
+        s = self.state
+        for _ in range(MAX_TRANSITIONS):
+            seg = self._segment or self._current()  # a host's fine step reuses the segment
+            if s.t_ref + seg.tau_stop > t_end:
+                s.t = t_end
+                return
+            s.t = s.t_ref + seg.tau_stop
+            self._transition(seg)
+        raise IntegrationError(
+            f"more than {MAX_TRANSITIONS} events before t = {t_end} s (phase {s.phase})"
+        )
 
     def volumes(self) -> tuple[float, float, float]:
         """(V, cumulative outflow, cumulative inflow) in m3 at the current time."""
@@ -321,23 +336,6 @@ class Micturition(CycleBase):
         self._dispatch()
 
     # ----------------------------------------------------------------- public interface
-    def advance(self, t_end: float) -> None:
-        """Advance the cycle to time ``t_end`` (s), handling every event on the way."""
-        s, seg = self.state, self._segment
-        if seg is not None and s.t_ref + seg.tau_stop > t_end:  # a host's fine step: no event
-            s.t = t_end
-            return
-        for _ in range(MAX_TRANSITIONS):
-            seg = self._current()
-            if s.t_ref + seg.tau_stop > t_end:
-                s.t = t_end
-                return
-            s.t = s.t_ref + seg.tau_stop
-            self._transition(seg)
-        raise IntegrationError(
-            f"more than {MAX_TRANSITIONS} events before t = {t_end} s (phase {s.phase})"
-        )
-
     def update(
         self,
         bladder: Bladder | None = None,
