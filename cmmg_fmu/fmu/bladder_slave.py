@@ -10,21 +10,19 @@ at the end of initialisation and at the start of each doStep.
 from __future__ import annotations
 
 import copy
-import json
 import math
 
 from pythonfmu import (
     Boolean,
     DefaultExperiment,
     Fmi2Causality,
-    Fmi2Slave,
     Fmi2Variability,
     Integer,
     Real,
 )
-from pythonfmu.enums import Fmi2Status
 
 from cmmg_fmu import __version__
+from cmmg_fmu.fmu.guarded import GuardedSlave
 from cmmg_fmu.fmu.interface import VARIABLES, Variable
 from cmmg_fmu.parameters import (
     bladder_from_values,
@@ -114,7 +112,7 @@ def check_parameters(v: dict) -> None:
             )
 
 
-class CMMGBladder(Fmi2Slave):
+class CMMGBladder(GuardedSlave):
     """CMMG bladder (Cheng et al. 2022): spherical constrained-mixture membrane with the
     micturition cycle of Section 2.4, inputs inflow/urethra/stimulus, outputs P, Q, V."""
 
@@ -188,9 +186,6 @@ class CMMGBladder(Fmi2Slave):
             self._pending = True
         except (ParameterError, TypeError, ValueError) as err:
             self._error(f"refused: {err}")
-
-    def _error(self, message: str) -> None:
-        self.log(message, Fmi2Status.error)
 
     # ----------------------------------------------------------------- FMI life cycle
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -312,48 +307,7 @@ class CMMGBladder(Fmi2Slave):
         out.update({name: getattr(metrics, key) for name, key in _DISPLAY_TO_STATE.items()})
         return out
 
-    # ----------------------------------------------------------------- value access
-    # pythonfmu's accessors raise on an unknown value reference or a wrong type, and any
-    # exception is fatal for the instance; a host's mistake must only be an error.
-    def _guarded(self, method, vrs, *args):
-        try:
-            return method(vrs, *args)
-        except (KeyError, TypeError, ValueError) as err:
-            self._error(f"{method.__name__} refused for value references {list(vrs)}: {err}")
-            return None
-
-    def get_real(self, vrs):
-        return self._guarded(super().get_real, vrs) or [0.0] * len(vrs)
-
-    def get_integer(self, vrs):
-        return self._guarded(super().get_integer, vrs) or [0] * len(vrs)
-
-    def get_boolean(self, vrs):
-        return self._guarded(super().get_boolean, vrs) or [False] * len(vrs)
-
-    def get_string(self, vrs):
-        return self._guarded(super().get_string, vrs) or [""] * len(vrs)
-
-    def set_real(self, vrs, values):
-        self._guarded(super().set_real, vrs, values)
-
-    def set_integer(self, vrs, values):
-        self._guarded(super().set_integer, vrs, values)
-
-    def set_boolean(self, vrs, values):
-        self._guarded(super().set_boolean, vrs, values)
-
-    def set_string(self, vrs, values):
-        self._guarded(super().set_string, vrs, values)
-
     # ----------------------------------------------------------------- FMU state
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict:
-        try:
-            return json.loads(state.decode("utf-8"))
-        except (UnicodeDecodeError, ValueError) as err:
-            return {"invalid": f"not a serialized CMMGBladder state ({err})"}
-
     def _get_fmu_state(self) -> dict:
         return copy.deepcopy(
             {

@@ -15,13 +15,12 @@ pressure as Eq. 13, P_c + alpha_sham Q_REF, and opens at P_c (docs/model.md, dec
 
 from __future__ import annotations
 
-import json
 import math
 
-from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Real
-from pythonfmu.enums import Fmi2Status
+from pythonfmu import Fmi2Causality, Fmi2Variability, Real
 
 from cmmg_fmu import __version__
+from cmmg_fmu.fmu.guarded import GuardedSlave
 from cmmg_fmu.fmu.interface import Variable
 from cmmg_fmu.parameters import get as get_parameter_set
 from cmmg_fmu.physics.outlets import (
@@ -116,7 +115,7 @@ DIURNAL_VARIABLES = [
 ]  # fmt: skip
 
 
-class AlgebraicSlave(Fmi2Slave):
+class AlgebraicSlave(GuardedSlave):
     """A slave whose outputs are functions of its inputs, parameters and time.
 
     Bad values are refused by logging at error status (the status shim turns that into
@@ -184,9 +183,6 @@ class AlgebraicSlave(Fmi2Slave):
         else:
             self._values[var.name] = value
 
-    def _error(self, message: str) -> None:
-        self.log(message, Fmi2Status.error)
-
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._t = float(start_time)
 
@@ -205,13 +201,6 @@ class AlgebraicSlave(Fmi2Slave):
             self._values, self._t = dict(state["values"]), float(state["t"])
         except (KeyError, TypeError, ValueError) as err:
             self._error(f"setFMUstate refused: the state is not one of this FMU's: {err}")
-
-    @staticmethod
-    def _fmu_state_from_bytes(state: bytes) -> dict:
-        try:
-            return json.loads(state.decode("utf-8"))
-        except (UnicodeDecodeError, ValueError) as err:
-            return {"invalid": str(err)}
 
 
 class LinearUrethraModel(AlgebraicSlave):
