@@ -199,6 +199,10 @@ def test_urethra_fmu_refuses_bad_pressure_with_fmi2error(outlet_fmus):
         with pytest.raises(FMICallException):
             host.set({"P": math.nan})
         assert host.get(["Q"])["Q"] == q  # the previous valid value is kept
+        with pytest.raises(FMICallException) as err:  # an unknown reference: error, not fatal
+            host.slave.getReal([9999])
+        assert err.value.status == 3  # fmi2Error
+        assert host.get(["Q"])["Q"] == q
     finally:
         host.close()
 
