@@ -186,6 +186,7 @@ def test_an_outflow_outside_an_episode_is_a_leak_that_empties_the_bladder():
     cycle.advance(t_empty + 100.0)
     V, V_out, V_in = cycle.volumes()
     assert V == 0.0 and cycle.outputs()["Q"] == Q_IN  # empty: it passes only the inflow
+    assert cycle.outputs()["P"] == cycle.outputs()["P_passive"] == 0.0  # no wall stretch
     assert V_out == pytest.approx(V0 + Q_IN * (t_empty + 100.0), rel=1e-12)
     assert cycle.next_event_time() == math.inf
     cycle.update(inputs=replace(cycle.inputs, Q_out=0.0))  # the outlet closes: it fills
@@ -282,6 +283,13 @@ def test_the_flow_starts_the_void_and_its_peak_and_q_crit_are_the_hosts_flows():
     # the relaxation runs on from the decay that Q_crit started
     t_relaxed = tau_crit + tau_decay(S_crit, 1e-3, 1.0)
     assert cycle.next_event_time() == pytest.approx(t_relaxed, rel=1e-12)
+    # relaxed: it fills again from the residual, on the host's clock
+    cycle.advance(t_relaxed + 100.0)
+    assert cycle.state.phase == FILLING and cycle.outputs()["S"] == 0.0
+    V = last["residual"] + Q_IN * (t_relaxed + 100.0 - last["t_end"])
+    assert cycle.volumes()[0] == pytest.approx(V, rel=1e-12)
+    t_trigger = t_relaxed + 100.0 + (trigger_volume() - V) / Q_IN
+    assert cycle.next_event_time() == pytest.approx(t_trigger, rel=1e-9)
 
 
 def test_p_max_is_the_largest_pressure_sampled_in_the_episode():

@@ -169,9 +169,11 @@ def test_the_first_steps_from_a_zero_state_are_scipys():
     def fun(t, y):
         return [math.cos(t)]
 
-    ours = dopri.solve(fun, (0.0, 10.0), [0.0], rtol=1e-6, atol=1e-9)
+    calls = []
+    ours = dopri.solve(lambda t, y: calls.append(t) or fun(t, y), (0.0, 10.0), [0.0], 1e-6, 1e-9)
     ref = solve_ivp(fun, (0.0, 10.0), [0.0], method="RK45", rtol=1e-6, atol=1e-9)
     assert ours.status == ref.status == 0
+    assert ours.nfev == len(calls)  # the evaluations counted, as solve_ivp's nfev
     assert ours.sol.ts[:6] == pytest.approx(list(ref.t[:6]), rel=1e-6)
     assert len(ours.sol.ts) == len(ref.t)
     assert ours.y[0] == pytest.approx(math.sin(10.0), abs=1e-5)
@@ -179,9 +181,11 @@ def test_the_first_steps_from_a_zero_state_are_scipys():
 
 def test_a_solution_that_blows_up_is_a_failure_with_status_minus_one():
     """y' = y^2, y(0) = 1 is 1 / (1 - t): infinite at t = 1. scipy's solve_ivp reports -1."""
-    ours = dopri.solve(lambda t, y: [y[0] ** 2], (0.0, 2.0), [1.0], rtol=1e-6, atol=1e-9)
+    calls = []
+    ours = dopri.solve(lambda t, y: calls.append(t) or [y[0] ** 2], (0.0, 2.0), [1.0], 1e-6, 1e-9)
     ref = solve_ivp(lambda t, y: [y[0] ** 2], (0.0, 2.0), [1.0], method="RK45", rtol=1e-6)
     assert ours.status == ref.status == -1
+    assert ours.nfev == len(calls) > 100  # counted up to the failure
     assert ours.sol is None and ours.message
 
 
@@ -223,3 +227,39 @@ def test_sampled_void_metrics_by_hand_when_the_flow_starts_late():
     assert m["time_to_Q_max"] == pytest.approx(1.5, rel=1e-12)
     assert m["Q_mean"] == pytest.approx(8.0 * ML / 3.0, rel=1e-12)
     assert m["P_max"] == 3000.0
+
+
+def test_clinical_row_is_the_void_in_clinical_units(sham_void):
+    """cycles.csv's columns: cmH2O, ml/s-based indices in cmH2O, percent, class names."""
+    _, last = sham_void
+    row = u.clinical_row(last)
+    assert row["P_det_Q_max_cmH2O"] == pytest.approx(last["P_det_Q_max"] / CMH2O, rel=1e-15)
+    assert row["P_det_max_cmH2O"] == pytest.approx(last["P_max"] / CMH2O, rel=1e-15)
+    assert row["BOOI_cmH2O"] == pytest.approx(last["BOOI"] / CMH2O, rel=1e-15)
+    assert row["BCI_cmH2O"] == pytest.approx(last["BCI"] / CMH2O, rel=1e-15)
+    assert row["voiding_efficiency_pct"] == pytest.approx(
+        100.0 * last["volume"] / (last["volume"] + last["residual"]), rel=1e-12
+    )
+    assert row["time_to_Q_max_s"] == last["time_to_Q_max"]
+    names = {0: "unobstructed", 1: "equivocal", 2: "obstructed"}
+    assert row["BOOI_class"] == names[last["BOOI_class"]]
+    assert row["BCI_class"] == {0: "weak", 1: "normal", 2: "strong"}[last["BCI_class"]]
+    for code, name in names.items():
+        assert u.clinical_row({**last, "BOOI_class": code})["BOOI_class"] == name
+    leaky = u.clinical_row({"volume": 0.0})
+    assert leaky["BOOI_class"] == leaky["BCI_class"] == "" and leaky["BOOI_cmH2O"] == 0.0
+
+
+def test_a_void_without_inflow_empties_what_was_there():
+    """Q_in = 0 (Eq. 13's outflow only): the voided volume is the trigger volume less the
+    residual, and nothing flows in."""
+    v = {**SHAM, "Q_in": 0.0}
+    b = bladder_from_values(v)
+    V_trigger = b.trigger_volume() * (1.0 + 1e-12)
+    c = Micturition(b, inputs_from_values(v), settings_from_values(v), V_start=V_trigger)
+    c.advance(120.0)
+    last = c.state.last
+    assert c.state.cycle_count == 1 and last["volume"] > 0.5 * V_trigger
+    assert last["volume"] + last["residual"] == pytest.approx(V_trigger, rel=1e-9)
+    V, V_out, V_in = c.volumes()
+    assert V_in == 0.0 and V + V_out == pytest.approx(V_trigger, rel=1e-9)
