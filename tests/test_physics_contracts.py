@@ -23,6 +23,7 @@ from cmmg_fmu.physics.micturition import (
     CONTRACTION,
     FILLING,
     LEAKING,
+    RELAXATION,
     VOIDING,
     Inputs,
     InputsError,
@@ -263,3 +264,85 @@ def test_a_void_without_inflow_empties_what_was_there():
     assert last["volume"] + last["residual"] == pytest.approx(V_trigger, rel=1e-9)
     V, V_out, V_in = c.volumes()
     assert V_in == 0.0 and V + V_out == pytest.approx(V_trigger, rel=1e-9)
+
+
+def test_a_trial_step_that_is_not_finite_is_rejected_not_taken():
+    """A right-hand side that is NaN beyond t = 0.5: trial steps reaching there are rejected
+    (their error is not finite) and the step shrinks; the solver ends in a failure at 0.5,
+    with the exact solution y = t up to there, and never raises."""
+    ours = dopri.solve(lambda t, y: [1.0 if t < 0.5 else math.nan], (0.0, 1.0), [0.0], 1e-8, 1e-10)
+    assert ours.status == -1 and ours.message
+    assert ours.y[0] == pytest.approx(0.5, abs=1e-6)
+
+
+def _drained(rtol: float, hours: float) -> Micturition:
+    """Filling at ~200 Pa passive, the opening pressure set to 100 Pa: it drains (Eq. 13)."""
+    c = cycle(rtol=rtol)
+    b = c.bladder
+    lam_200 = 1.0
+    while b.passive_pressure(lam_200) < 200.0:
+        lam_200 += 1e-3
+    c.advance((b.volume(lam_200) - SHAM["V_start"]) / SHAM["Q_in"])
+    assert c.state.phase == FILLING
+    c.update(inputs=replace(c.inputs, P_c=100.0))
+    assert c.state.phase == LEAKING and not c.state.leak_steady  # draining
+    c.advance(c.state.t + hours * 3600.0)
+    return c
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_lowering_p_c_below_the_bladders_pressure_drains_it_to_eq14(rtol):
+    """It drains down to where it leaks exactly the inflow, P = P_c + alpha Q_in (Eq. 14),
+    to the integrator's tolerance, keeping the mass balance."""
+    c = _drained(rtol, 2.0)
+    out = c.outputs()
+    assert c.state.phase == LEAKING
+    assert out["P"] == pytest.approx(100.0 + SHAM["alpha"] * SHAM["Q_in"], rel=10 * rtol)
+    assert out["Q"] == pytest.approx(SHAM["Q_in"], rel=2e3 * rtol)
+    V, V_out, V_in = c.volumes()
+    assert V - SHAM["V_start"] == pytest.approx(V_in - V_out, rel=1e-9)
+
+
+@pytest.mark.parametrize(
+    "rtol",
+    [
+        pytest.param(
+            1e-6,
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="with the sham set's rtol 1e-6 the drain never reaches leak_settled "
+                "(its band, 1e-9 of Eq. 14's pressure, is below the integrator's tolerance): "
+                "it drains on, horizon after horizon, P within 1e-6 of Eq. 14",
+            ),
+        ),
+        1e-8,
+    ],
+)
+def test_the_drain_settles_into_the_steady_leak_of_eq14(rtol):
+    """The drain ends at the event leak_settled in the closed-form steady leak (the
+    micturition module's docstring: the leaking bladder sits at Eq. 14 and leaks Q_in)."""
+    c = _drained(rtol, 2.0)
+    assert c.state.leak_steady
+    assert c.outputs()["Q"] == SHAM["Q_in"]
+
+
+def test_a_contraction_whose_rise_time_is_cut_below_its_age_fails_at_once():
+    """Obstructed (P_c 8487 Pa, Table 6: no flow), 3 s into the contraction k_m1 drops from
+    1 s to 0.1 s: Eq. 12's ramp is then past S_FULL, so the contraction fails there, and
+    relaxes from S = 1 - 1/(1 + (3/0.1)^4) with k_m2 = 1 s."""
+    v = {**SHAM, "P_c": 8487.0}
+    b = bladder_from_values(v)
+    V_trigger = b.trigger_volume() * (1.0 + 1e-12)
+    c = Micturition(b, inputs_from_values(v), settings_from_values(v), V_start=V_trigger)
+    assert c.state.phase == CONTRACTION
+    c.advance(3.0)
+    V = c.volumes()[0]
+    c.update(settings=replace(c.settings, k_m1=0.1))
+    c.advance(3.0)
+    s = c.state
+    assert s.failed_contractions == 1 and s.phase == RELAXATION and s.cycle_count == 0
+    S = 1.0 - 1.0 / (1.0 + 30.0**4)
+    assert s.S_crit == pytest.approx(S, rel=1e-12)
+    assert c.next_event_time() == pytest.approx(3.0 + (S / 1e-3 - 1.0) ** 0.25, rel=1e-12)
+    assert c.volumes()[0] == pytest.approx(V, rel=1e-12)
+    assert V == pytest.approx(V_trigger + 3.0 * SHAM["Q_in"], rel=1e-12)
