@@ -43,6 +43,8 @@ def test_outputs_before_initialisation_are_the_start_geometry():
     assert out["t_next_event"] == 1e300 and out["V_outflow"] == 0.0
     assert out["last_void.volume"] == 0.0
     assert host.get_int("phase") == 0 and host.get_int("cycle_count") == 0
+    # the sham bladder can void against its P_c (Table 2: it voids daily) and is armed
+    assert host.get_bool("can_void") is True and host.get_bool("armed") is True
     host.start({})
     after = host.get(["R", "lambda", "lambda_m"])
     assert after == pytest.approx({k: out[k] for k in after}, rel=1e-12)
@@ -155,4 +157,45 @@ def test_every_setter_names_the_unknown_value_reference():
     (message,) = errors(slave)
     assert f"value references [{phase}]" in message
     assert host.get_int("phase") == 0
+    host.close()
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda h: h.set({"alpha": 0.0}), "refused: alpha = 0.0 Pa.s/m3 must be > 0"),
+        (
+            lambda h: h.set({"R_0": 2e-3}),
+            "refused: R_0 is a fixed parameter and cannot change after initialisation "
+            "(tried 0.002); reset the FMU first",
+        ),
+        (
+            lambda h: h.slave.do_step(h.t, 0.0),
+            "doStep refused: communication step size 0.0 must be > 0",
+        ),
+    ],
+)
+def test_a_refusal_says_what_was_refused_and_why(call, message):
+    host = InProcessHost()
+    host.start({})
+    try:
+        call(host)
+    except FMICallException as err:
+        assert str(err.__cause__) == message
+    else:
+        assert errors(host.slave) == [message]
+    assert host.get(["alpha", "R_0"]) == {"alpha": SHAM["alpha"], "R_0": SHAM["R_0"]}
+    host.close()
+
+
+def test_a_host_that_skips_setup_experiment_starts_at_zero():
+    """fmi2SetupExperiment not called: the FMU initialises with the start time 0 s."""
+    host = InProcessHost()
+    slave = host.slave
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    assert errors(slave) == []
+    slave.do_step(0.0, 1000.0)
+    assert errors(slave) == []
+    assert host.get(["V"])["V"] == pytest.approx(SHAM["V_start"] + Q_IN * 1000.0, rel=1e-12)
     host.close()
