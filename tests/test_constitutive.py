@@ -138,3 +138,39 @@ def test_stimulus_eq12():
     assert stimulus_ramp(0.0, 1.0) == 0.0
     assert stimulus_decay(1.0, 0.8, 1.0) == pytest.approx(0.4)
     assert math.isclose(stimulus_decay(0.0, 0.8, 1.0), 0.8)
+
+
+def _bladder_variants():
+    """The sham bladder and variants that take every branch of the pressure law: no folding,
+    Appendix B's literal prefactor, grown SMC, and a layer whose fibres all straighten at one
+    stretch (a == mode == max: the closed form without pieces)."""
+    from dataclasses import replace
+
+    from cmmg_fmu.physics.membrane import Layer
+
+    sham = bladder_from_values(get("sham").values())
+    lp = sham.layers["LP"]
+    single = replace(sham, layers=sham.layers | {"LP": Layer((2.0, 2.0, 2.0), lp.k_c, lp.r)})
+    return [
+        sham,
+        sham.with_(membrane_folding=False),
+        sham.with_(k_nc_factor=4.0, m_smc=2.5, lambda_Rm=1.6),
+        single,
+    ]
+
+
+@pytest.mark.parametrize("bladder", _bladder_variants(), ids=["sham", "unfolded", "grown", "one-x"])
+def test_the_integrators_pressure_function_is_the_pressure_law_to_the_last_bit(bladder):
+    """pressure_function (the right-hand side's bound-constant copy) against the readable
+    pressure: equal floats, not approximately, over stretches on both sides of 1, of each
+    layer's first recruitment and of the active range, and stimuli off, partial and full.
+    Any edit to one of the two that is not made to the other shows here."""
+    fast = bladder.pressure_function()
+    knots = [0.0, -0.1, 0.5, 0.999, 1.0, 1.001]
+    knots += [x for layer in bladder.layers.values() for x in layer.lambda_Rc]
+    knots += [bladder.lambda_Rm * m for m in (bladder.lambda_m_min, bladder.lambda_m_max)]
+    lams = sorted({k * f for k in knots for f in (1.0 - 1e-9, 1.0, 1.0 + 1e-9)})
+    lams += [0.7 + 0.037 * i for i in range(120)]
+    for lam in lams:
+        for S in (0.0, -0.2, 1e-3, 0.6, 1.0):
+            assert fast(lam, S) == bladder.pressure(lam, S), (lam, S)

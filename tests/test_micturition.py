@@ -70,3 +70,25 @@ def test_a_contraction_that_barely_overcomes_p_c_still_ends_its_void():
     assert c.state.phase != VOIDING or math.isfinite(c.next_event_time())
     V, V_out, V_in = c.volumes()
     assert V + V_out == pytest.approx(0.999 * b.trigger_volume() + V_in, rel=1e-9, abs=0.0)
+
+
+@pytest.mark.parametrize("external", [False, True])
+def test_a_segments_stimulus_is_the_cycles_stimulus_in_every_phase(external):
+    """_segment_stimulus (the branch of Eq. 12 fixed for a segment) against _stimulus, in
+    each phase, before and after t_crit, with the reflex and with the external input."""
+    from cmmg_fmu.physics.micturition import CONTRACTION, FILLING, RELAXATION
+
+    v = get("sham").values() | {"external_stimulus": external}
+    cycle = Micturition(
+        bladder_from_values(v), replace(inputs_from_values(v), stimulus=0.35),
+        settings_from_values(v),
+    )  # fmt: skip
+    s = cycle.state
+    cases = [(FILLING, math.nan), (LEAKING, math.nan), (CONTRACTION, math.nan)]
+    cases += [(VOIDING, math.nan), (VOIDING, 2.5), (RELAXATION, 2.5)]
+    taus = [-1.0, 0.0, 0.4, 1.0, 2.5 - 1e-12, 2.5, 2.5 + 1e-12, 3.1, 8.0, 40.0]
+    for phase, tau_crit in cases:
+        s.phase, s.tau_crit, s.S_crit = phase, tau_crit, 0.93
+        segment = cycle._segment_stimulus()
+        for tau in taus:
+            assert segment(tau) == cycle._stimulus(tau), (phase, tau_crit, tau)

@@ -9,7 +9,6 @@ at the end of initialisation and at the start of each doStep.
 
 from __future__ import annotations
 
-import copy
 import math
 
 from .. import __version__
@@ -266,7 +265,7 @@ class CMMGBladder(GuardedSlave):
 
     # ----------------------------------------------------------------- FMU state
     def _get_fmu_state(self) -> dict:
-        return copy.deepcopy(
+        return _copy_state(
             {
                 "values": self._values,
                 "applied": self._applied,
@@ -281,7 +280,7 @@ class CMMGBladder(GuardedSlave):
             if "invalid" in state:
                 raise ValueError(state["invalid"])
             _check_state(state, self._values)
-            state = copy.deepcopy(state)
+            state = _copy_state(state)
             self._values = state["values"]
             self._start_time = state["start_time"]
             self._initialized = state["initialized"]
@@ -299,6 +298,14 @@ class CMMGBladder(GuardedSlave):
 
 #: Cycle-state fields that may be NaN (times of events that have not come in this episode).
 _NON_NEGATIVE = ("V0", "V_out0", "V_in0", "V_out_trigger", "Q_max", "cycle_count")
+
+
+def _copy_state(state: dict) -> dict:
+    """A copy of a saved state that shares nothing mutable with it: its dicts are copied
+    at every level, and what they hold at the bottom (numbers, booleans, strings, None) is
+    immutable (``_check_state`` refuses anything else on restore). deepcopy did the same,
+    at a tenth of the speed, at every probe of the G&R coupling."""
+    return {k: _copy_state(v) if isinstance(v, dict) else v for k, v in state.items()}
 
 
 def _check_state(state, current: dict) -> None:

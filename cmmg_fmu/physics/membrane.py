@@ -10,6 +10,7 @@ silently lower the active pressure by that fraction.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from .constitutive import active_stress, ensemble_stress, neo_hookean_stress, triangle_pieces
@@ -128,6 +129,49 @@ class Bladder:
         if stimulus <= 0.0:
             return passive
         return passive + geometry * self._active_stress(lam, stimulus)
+
+    def pressure_function(self) -> Callable[[float, float], float]:
+        """``P(lam, S)`` = ``pressure(lam, S)`` in Pa, the same arithmetic with every
+        constant bound once: the integrator's right-hand side and its events call it hundreds
+        of times a void, and the calls and lookups of the readable path were half its cost
+        (tests/test_constitutive.py checks that the two agree to the last bit)."""
+        geometry0, log = self._geometry, math.log
+        k_nc, factor, folding = self.k_nc, self.k_nc_factor, self.membrane_folding
+        collagen = self._collagen
+        m_smc, k_act = self.m_smc, self.k_act
+        lam_Rm, lam_min, lam_max = self.lambda_Rm, self.lambda_m_min, self.lambda_m_max
+
+        def pressure(lam: float, S: float) -> float:
+            if lam <= 0.0:
+                return 0.0
+            sigma = 0.0 if folding and lam < 1.0 else factor * k_nc * lam * lam * (1.0 - lam**-6)
+            lam2 = lam * lam
+            for r, a, pieces, scale in collagen:
+                if lam <= a:
+                    continue
+                if not pieces:
+                    lc = lam / a
+                    sigma += r * (scale * lc * (lc - 1.0))
+                    continue
+                total = log_terms = 0.0
+                for lo, hi, p, q in pieces:
+                    if lam <= lo:
+                        break
+                    top = hi if lam > hi else lam
+                    log_terms += (q * lam2 - p * lam) * log(top / lo)
+                    total += -p * lam2 * (1.0 / top - 1.0 / lo) - q * lam * (top - lo)
+                sigma += r * (scale * (total + log_terms))
+            geometry = geometry0 / lam**3
+            passive = geometry * sigma
+            if S <= 0.0:
+                return passive
+            lam_m = lam / lam_Rm
+            if lam_m <= lam_min or lam_m >= lam_max:
+                return passive + geometry * 0.0
+            g = (lam_m**4 + lam_m**2) * (lam_m - lam_min) * (lam_max - lam_m)
+            return passive + geometry * (S * m_smc * k_act * g)
+
+        return pressure
 
     def _active_stress(self, lam: float, stimulus: float) -> float:
         """SMC stress in Pa (Eq. 11) at tissue stretch ``lam`` and stimulus S."""

@@ -24,6 +24,7 @@ floating-point resolution, which coarsens as a G&R run goes on for months).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 
 from scipy.optimize import brentq
@@ -169,12 +170,19 @@ class CycleState:
     last: dict = field(default_factory=lambda: asdict(VoidMetrics()))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """A copy as plain data (what ``asdict`` gives, without its generic recursion: the
+        FMU copies its state at every probe of the G&R coupling)."""
+        data = {name: getattr(self, name) for name in _STATE_FIELDS}
+        data["onset"], data["last"] = dict(self.onset), dict(self.last)
+        return data
 
     @classmethod
     def from_dict(cls, data: dict) -> CycleState:
         names = {f.name for f in fields(cls)}
         return cls(**{k: v for k, v in data.items() if k in names})
+
+
+_STATE_FIELDS = tuple(f.name for f in fields(CycleState))
 
 
 def passive_volume_at(b: Bladder, V: float, P: float) -> float | None:
@@ -405,6 +413,27 @@ class Micturition(CycleBase):
             return self.inputs.stimulus
         return super()._stimulus(tau)
 
+    def _segment_stimulus(self) -> Callable[[float], float]:
+        """``_stimulus`` for the segment being built: its branch is fixed within a segment
+        (the phase, t_crit and the inputs change only at the events that end one)."""
+        s, st = self.state, self.settings
+        if st.external_stimulus:
+            S = self.inputs.stimulus
+            return lambda _tau: S
+        if s.phase in (FILLING, LEAKING):
+            return lambda _tau: 0.0
+        if math.isnan(s.tau_crit):
+            k_m1 = st.k_m1
+            return lambda tau: stimulus_ramp(tau, k_m1)
+        tau_crit, S_crit, k_m2, k_m1 = s.tau_crit, s.S_crit, st.k_m2, st.k_m1
+
+        def stimulus(tau: float) -> float:
+            if tau >= tau_crit:
+                return stimulus_decay(tau - tau_crit, S_crit, k_m2)
+            return stimulus_ramp(tau, k_m1)
+
+        return stimulus
+
     def _stimulus_rate(self, tau: float) -> float:
         s, st = self.state, self.settings
         if st.external_stimulus or s.phase in (FILLING, LEAKING):
@@ -430,14 +459,17 @@ class Micturition(CycleBase):
     def _pressure(self, tau: float, V: float) -> float:
         return self.bladder.pressure(self.bladder.stretch(V), self._stimulus(tau))
 
-    def _pressure_rate(self, tau: float, V: float) -> float:
-        """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak."""
+    def _pressure_rate(self, tau: float, V: float, pressure=None, stimulus=None) -> float:
+        """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak.
+        ``pressure`` and ``stimulus``: a segment's ``pressure_function`` and
+        ``_segment_stimulus`` (the same values, faster)."""
         b = self.bladder
+        pressure = pressure or b.pressure
         lam = b.stretch(V)
-        S = self._stimulus(tau)
+        S = (stimulus or self._stimulus)(tau)
         h = 1e-6 * lam
-        dP_dlam = (b.pressure(lam + h, S) - b.pressure(lam - h, S)) / (2.0 * h)
-        dV_dt = self.inputs.Q_in - self._flow(b.pressure(lam, S))
+        dP_dlam = (pressure(lam + h, S) - pressure(lam - h, S)) / (2.0 * h)
+        dV_dt = self.inputs.Q_in - self._flow(pressure(lam, S))
         dS_dt = self._stimulus_rate(tau)
         return dP_dlam * lam / (3.0 * V) * dV_dt + b.active_pressure(lam, 1.0) * dS_dt
 
@@ -517,7 +549,8 @@ class Micturition(CycleBase):
         elif s.phase == VOIDING:
             add("flow_stop", excess, -1)
             if not s.peak_found:
-                add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale), -1)
+                fast = (b.pressure_function(), self._segment_stimulus())
+                add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale, *fast), -1)
             elif math.isnan(s.tau_crit):
                 q_crit = crit_flow(s.Q_max, self.inputs.Q_in, st.Q_crit_fraction)
                 add("q_crit", lambda tau, y: self._flow(excess(tau, y) + P_c) - q_crit, -1)
@@ -585,7 +618,8 @@ class Micturition(CycleBase):
         """``_pressure`` for the segment being built, with the lookups bound once (the hot
         path) and its last value remembered: the events are evaluated at the end of a step,
         where its last stage evaluated the right-hand side."""
-        pressure, stretch, stimulus = self.bladder.pressure, self.bladder.stretch, self._stimulus
+        pressure, stretch = self.bladder.pressure_function(), self.bladder.stretch
+        stimulus = self._segment_stimulus()
         last = [math.nan, math.nan, 0.0]  # tau, V, P
 
         def segment_pressure(tau: float, V: float) -> float:
