@@ -404,8 +404,10 @@ def run_figures(result, out: Path, pool=None) -> list[str]:
     from .urodynamics_figures import urodynamics_figures  # uroflow, ICS nomogram, diary
 
     todo = jobs(result.rows, result.traces, context(result), out)
-    drawn = [render(job) for job in todo] if pool is None else list(pool.map(render, todo))
-    return drawn + urodynamics_figures(result, out)
+    if pool is None:
+        return [render(job) for job in todo] + urodynamics_figures(result, out)
+    clinical = pool.apply_async(urodynamics_figures, (result, out))  # 3 figures, queued first
+    return list(pool.map(render, todo)) + clinical.get()
 
 
 def compare_growth_laws(runs: dict[str, list[dict]], path: Path) -> None:
