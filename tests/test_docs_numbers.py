@@ -281,6 +281,28 @@ def test_appendix_b_active_modulus_of_decision_7():
     assert_rounds_to(void(k_act=float(ours), alpha=fitted).P_max, p_max)
 
 
+def test_appendix_b_cut_off_pressure_of_decision_8():
+    """Appendix B's P_c: Eq. 25 at S = 1, m = 1 at the voided stretch lambda_V = R_V / R_0,
+    written out, for R_V from Table 2's residual volume and for Table 2's R_V."""
+    from_residual, r_v_mm, from_r_v = quoted(
+        "model.md",
+        r"gives (\d+) Pa with R_V from Table 2's residual of 0\.02 ml \(([\d.]+) mm\) and "
+        r"(\d+) Pa with Table 2's R_V = 1\.7 mm",
+    )
+    lam_min, lam_max = SHAM["lambda_m_min"], SHAM["lambda_m_max"]
+
+    def eq25(R_V: float) -> float:
+        lam = R_V / SHAM["R_0"]
+        lam_m = lam / SHAM["lambda_Rm"]
+        shape = (lam_m**4 + lam_m**2) * (lam_m - lam_min) * (lam_max - lam_m)
+        return 2.0 * SHAM["H_0"] / (SHAM["R_0"] * lam**3) * SHAM["k_act"] * shape
+
+    R_V = (3.0 * 0.02 * ML / (4.0 * 3.141592653589793)) ** (1.0 / 3.0)
+    assert_rounds_to(R_V / MM, r_v_mm)
+    assert_rounds_to(eq25(R_V), from_residual)
+    assert_rounds_to(eq25(1.7 * MM), from_r_v)
+
+
 def test_human_voiding_time_prediction():
     """Decision 39: with alpha fitted to Q_max the voiding time is a prediction."""
     human = sham_void(get("human_adult_male").values())
