@@ -26,7 +26,7 @@ def short_boo(directory: Path) -> Path:
     for old, new in (
         ("sham_days = 7.0", "sham_days = 2.0"),
         ("days = 56.0", "days = 12.0"),
-        ("trace_days = [-1.0, 7.0, 14.0, 28.0, 56.0]", "trace_days = [-1.0, 7.0]"),
+        ("trace_days = [-1.0, 7.0, 14.0, 28.0, 55.0]", "trace_days = [-1.0, 7.0]"),
     ):
         assert old in text, old
         text = text.replace(old, new)

@@ -125,7 +125,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
                 and all(number(d) and abs(d) <= MAX_DAYS for d in x)
             ),
             "a list of days after tau = 0 (negative: a sham void before the obstruction)",
-            [0.0, 7.0, 14.0, 28.0, 56.0],
+            [0.0, 7.0, 14.0, 28.0, 55.0],  # 55: a void of the last day (none after day 56)
         ),
         "figures": (lambda x: isinstance(x, bool), "true or false", True),
     },
