@@ -27,6 +27,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 BAR = re.compile(r"^\S+:\s+\d+%\|")  # a tqdm progress bar frame
+BUILT = re.compile(r"^built \S+\.fmu$")
 
 
 def cmmg(args: list[str], env: dict) -> subprocess.Popen:
@@ -41,9 +42,12 @@ def cmmg(args: list[str], env: dict) -> subprocess.Popen:
 
 
 def message_lines(stderr: str) -> list[str]:
-    """stderr without the progress bar's frames and blank lines."""
+    """stderr without the progress bar's frames, blank lines and the ``built <path>`` line
+    that a run with an empty FMU cache prints when its build is done (before any signal)."""
     lines = re.split(r"[\r\n]", stderr)
-    return [line for line in lines if line.strip() and not BAR.match(line)]
+    return [
+        line for line in lines if line.strip() and not BAR.match(line) and not BUILT.match(line)
+    ]
 
 
 def check(rc: int, sig: int, stderr: str, out: Path) -> str | None:

@@ -85,6 +85,39 @@ def test_a_handler_set_after_the_first_host_gets_the_signal_after_the_step(bladd
     assert float(done.stdout) == pytest.approx(60 * DAY + 1.0)
 
 
+WHILE_LOADING = """
+import importlib, os, signal, sys
+import cmmg_fmu.cli as cli
+early = [m for m in sys.modules if m.startswith("cmmg_fmu.cli.") or m in ("numpy", "fmpy")]
+assert not early, f"importing the entry module loads {early} before any handler is set"
+real = importlib.import_module
+def the_first_group_brings_a_signal(name, package=None):
+    importlib.import_module = real
+    os.kill(os.getpid(), int(sys.argv[1]))  # a Ctrl-C or kill while the commands load
+    return real(name, package)
+importlib.import_module = the_first_group_brings_a_signal
+sys.exit(cli.main(["run", "scenarios/boo_gf1.toml"]))
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_commands_load_stops_with_one_line(sig):
+    """A signal while the command modules load (in benchmarks/interrupts.py a SIGTERM
+    0.16 s after the start killed the process with no word; a SIGINT there printed a
+    traceback): the entry module is import-light and main() sets its handlers before it
+    imports the commands, so the stop is the command's one line and 128 + signal."""
+    done = subprocess.run(
+        [sys.executable, "-c", WHILE_LOADING, str(int(sig))],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=os.environ | {"PYTHONPATH": str(ROOT)},
+        cwd=ROOT,
+    )
+    line = assert_clean_stop(done, sig, "run")
+    assert line.endswith("; nothing was written (it was still starting)"), line
+
+
 def message_lines(stderr: str) -> list[str]:
     return [s for s in re.split(r"[\r\n]", stderr) if s.strip() and not BAR.match(s)]
 

@@ -4,25 +4,31 @@ calling the library below it."""
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import signal
 import sys
 import threading
 
 from ..cosim.interrupts import Interrupted
-from . import build, calibrate, explore, reproduce, run, ssp, sweep
 
-COMMAND_GROUPS = (build, explore, calibrate, run, reproduce, sweep, ssp)
+#: The command-group modules, in the order of ``cmmg --help``.
+COMMAND_GROUPS = ("build", "explore", "calibrate", "run", "reproduce", "sweep", "ssp")
 
 
 def parser() -> argparse.ArgumentParser:
-    """The ``cmmg`` argument parser with every sub-command."""
+    """The ``cmmg`` argument parser with every sub-command.
+
+    The command groups are imported here, not when this module is: ``main`` has set its
+    signal handlers by then. Imported with this module they were a tenth of a second of
+    start-up in which SIGTERM killed the process without a word and SIGINT printed a
+    traceback (benchmarks/interrupts.py)."""
     top = argparse.ArgumentParser(
         prog="cmmg", description="The CMMG bladder FMU and its G&R master."
     )
     sub = top.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for group in COMMAND_GROUPS:
-        group.register(sub)
+    for name in COMMAND_GROUPS:
+        importlib.import_module(f".{name}", __name__).register(sub)
     return top
 
 
@@ -59,11 +65,17 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     except KeyboardInterrupt as err:
         signum = getattr(err, "signum", stop.signum or signal.SIGINT)
-        if args is None:
+        name = signal.Signals(signum).name
+        if args is None:  # while the commands were still loading
+            words = [a for a in (sys.argv[1:] if argv is None else argv) if not a.startswith("-")]
+            command = f"cmmg {words[0]}" if words else "cmmg"
+            print(
+                f"{command}: stopped by {name}; nothing was written (it was still starting)",
+                file=sys.stderr,
+            )
             return 128 + signum
         kept = getattr(args, "interrupted", None)
         what = kept(args) if kept else "nothing was written"
-        name = signal.Signals(signum).name
         print(f"cmmg {args.command}: stopped by {name}; {what}", file=sys.stderr)
         return 128 + signum
     finally:
