@@ -49,6 +49,24 @@ def test_scenarios_of_a_missing_directory_is_one_line(tmp_path):
     assert "no such directory" in line
 
 
+def test_an_unknown_scenario_says_where_the_names_are(tmp_path):
+    line = one_line_error(cmmg("run", "nosuch", cwd=tmp_path))
+    assert line.startswith("cmmg run: nosuch: no such scenario file") and "cmmg scenarios" in line
+
+
+def test_a_listing_piped_into_a_reader_that_stops_early_says_nothing():
+    """``cmmg scenarios | head -1``: the reader closes the pipe; no 'Broken pipe' line."""
+    listing = subprocess.Popen(
+        [sys.executable, "-m", "cmmg_fmu.cli", "scenarios"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=os.environ | {"PYTHONPATH": str(ROOT)},
+    )
+    listing.stdout.close()  # as head does after its line: every write now fails with EPIPE
+    assert listing.wait(timeout=120) == 1
+    assert listing.stderr.read() == b""
+
+
 def test_an_unknown_model_names_the_valid_ones():
     done = cmmg("build", "--model", "purrr")
     assert done.returncode == 2 and "Traceback" not in done.stderr

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import signal
 import sys
 import threading
@@ -58,6 +59,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)
         return args.func(args)
+    except BrokenPipeError:  # stdout closed early (``cmmg scenarios | head``): quietly
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except OSError as err:  # a file or directory the command cannot read or write
         where = f": {err.filename}" if err.filename else ""
         command = args.command if args else "cmmg"

@@ -170,6 +170,11 @@ class Scenario:
 
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
+    if not Path(path).exists():
+        raise ScenarioError(
+            f"{path}: no such scenario file (give a path, or the name of a shipped scenario: "
+            "cmmg scenarios lists them)"
+        )
     return from_dict(read_toml(path, ScenarioError, "scenario file"), str(path))
 
 
