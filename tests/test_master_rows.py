@@ -1,0 +1,256 @@
+"""The master's rows, traces and checkpoints checked against what does not come from the
+master (issue 17): the FMU's outputs read directly, the wall's geometry and Eqs. 26-27, the
+stated checksum rule. In-process runs of a few days (a fraction of a second each), plus one
+short run through the FMU with an inflow series."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+from scenario_files import scenario_text
+
+from cmmg_fmu import parameters, scenario
+from cmmg_fmu.cosim.inprocess import InProcessHost
+from cmmg_fmu.gr import master
+
+ROOT = Path(__file__).resolve().parents[1]
+DAY = 86400.0
+ML = 1e-6  # m3
+SHAM_MASS_G = 0.11  # Table 2
+P_C_BOO = 8487.0  # Pa, the obstruction's opening pressure (scenario_files.OBSTRUCTION_BOO)
+
+
+def sham(days: float) -> scenario.Scenario:
+    sc = scenario.load(ROOT / "scenarios" / "sham.toml")
+    return replace(sc, trace_days=[], sham_days=0.0, days=days)
+
+
+def v_hat(m_smc: float) -> float:
+    """Eq. 27 with the initial fractions of elastin, collagen and SMC (0.01, 0.29, 0.70)."""
+    return 0.01 + 0.29 + 0.70 * m_smc
+
+
+def sphere_ml(radius_mm: float) -> float:
+    return 4.0 / 3.0 * math.pi * (radius_mm / 10.0) ** 3  # cm3 = ml
+
+
+@pytest.fixture(scope="module")
+def sham_run():
+    return master.run(sham(3.0), None, host="in-process")
+
+
+@pytest.fixture(scope="module")
+def first_void_read_directly():
+    """The sham bladder run to the end of its first void without the master, stepping to the
+    FMU's events, and its ``last_void.*`` outputs (SI) read then."""
+    values = parameters.get("sham").values()
+    host = InProcessHost()
+    host.start(values)
+    try:
+        while host.get_int("cycle_count") == 0:
+            t_next = host.get(["t_next_event"])["t_next_event"]
+            host.step(min(max(t_next - host.t, 4.0 * math.ulp(host.t)), DAY))
+        names = [f"last_void.{k}" for k in master.VOID_KEYS]
+        void = {k.removeprefix("last_void."): v for k, v in host.get(names).items()}
+        return void | {"t": host.t, "R_0": values["R_0"], "H_0": values["H_0"]}
+    finally:
+        host.close()
+
+
+def test_a_void_row_is_the_fmus_last_void_in_the_columns_units(sham_run, first_void_read_directly):
+    """Before any G&R acts (the first void), every void cell is the FMU's output in the
+    column's unit: ml, ml/s, s, Pa, mm."""
+    row, v = sham_run.rows[0], first_void_read_directly
+    assert row["phase"] == "void"
+    assert row["tau_days"] == pytest.approx(v["t"] / DAY, rel=1e-9)  # sham: tau = t
+    assert row["tau_days"] == pytest.approx(v["t_end"] / DAY, rel=1e-9)  # the flow's end
+    expect = {
+        "void_volume_ml": v["volume"] / ML,
+        "residual_volume_ml": v["residual"] / ML,
+        "void_duration_s": v["duration"],
+        "Q_max_ml_s": v["Q_max"] / ML,
+        "Q_mean_ml_s": v["Q_mean"] / ML,
+        "P_max_Pa": v["P_max"],
+        "P_fill_max_Pa": v["P_fill_max"],
+        "R_F_mm": v["R_0"] * v["lambda_F"] * 1e3,
+        "R_V_mm": v["R_0"] * v["lambda_V"] * 1e3,
+        "lambda_m_F": v["lambda_m_F"],
+        "lambda_m_V": v["lambda_m_V"],
+        "clock_h": (v["t_trigger"] / 3600.0) % 24.0,
+    }
+    for key, value in expect.items():
+        assert row[key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
+    # and the values are the sham rat's of Table 2 (0.84 ml, 12 s), not just consistent
+    assert row["void_volume_ml"] == pytest.approx(0.84, abs=0.03)
+    assert row["void_duration_s"] == pytest.approx(12.0, abs=0.4)
+
+
+def test_void_rows_are_consistent_with_the_spherical_wall(sham_run):
+    """Geometry and Eqs. 26-27 on every void: the residual fills a sphere of R_V; the filled
+    sphere of R_F holds the void and the residual (less the few ul that flowed in during
+    the void); Q_mean is volume / duration; h = v_hat H_0 / lambda_F^2; mass = sham mass *
+    v_hat."""
+    H_0 = parameters.get("sham").values()["H_0"] * 1e3  # mm
+    R_0 = parameters.get("sham").values()["R_0"] * 1e3
+    voids = [r for r in sham_run.rows if r["phase"] == "void"]
+    assert len(voids) == 3
+    for r in voids:
+        assert sphere_ml(r["R_V_mm"]) == pytest.approx(r["residual_volume_ml"], rel=1e-9)
+        filled = r["void_volume_ml"] + r["residual_volume_ml"]
+        assert sphere_ml(r["R_F_mm"]) == pytest.approx(filled, rel=1e-3)
+        assert r["Q_mean_ml_s"] == pytest.approx(r["void_volume_ml"] / r["void_duration_s"])
+        assert r["Q_mean_ml_s"] < r["Q_max_ml_s"] < 3.0 * r["Q_mean_ml_s"]
+        g = v_hat(r["m_smc"])
+        assert r["thickness_mm"] == pytest.approx(g * H_0 / (r["R_F_mm"] / R_0) ** 2, rel=1e-9)
+        assert r["mass_g"] == pytest.approx(SHAM_MASS_G * g, rel=1e-12)
+        assert 0.0 <= r["clock_h"] < 24.0
+
+
+@pytest.fixture(scope="module")
+def leaky_rows(tmp_path_factory):
+    """boo_gf1 obstructed at once: the first contraction fails and the bladder leaks."""
+    path = tmp_path_factory.mktemp("leaky") / "leaky.toml"
+    path.write_text(scenario_text("leaky", sham_days=0.0, days=3.0))
+    rows = master.run(scenario.load(path), None, host="in-process").rows
+    return [r for r in rows if r["phase"] == "leaky"]
+
+
+def test_a_leaky_row_has_zeros_for_the_void_and_the_state_it_leaks_at(leaky_rows):
+    """docs/urodynamics.md: a leaky G&R row has zeros and empty classes; its volume is the
+    sphere of R_F (no void: R_V = R_F), and once the leak has settled the pressure is the
+    obstruction's opening pressure."""
+    assert len(leaky_rows) > 10
+    for r in leaky_rows:
+        for key in ("void_volume_ml", "void_duration_s", "Q_max_ml_s", "Q_mean_ml_s"):
+            assert r[key] == 0.0, key
+        assert r["P_fill_max_Pa"] == 0.0
+        assert (r["time_to_Q_max_s"], r["BOOI_class"], r["BCI_class"]) == (0.0, "", "")
+        assert r["R_V_mm"] == r["R_F_mm"] and r["lambda_m_V"] == r["lambda_m_F"]
+        assert sphere_ml(r["R_F_mm"]) == pytest.approx(r["residual_volume_ml"], rel=1e-9)
+    assert leaky_rows[-1]["P_max_Pa"] == pytest.approx(P_C_BOO, rel=1e-3)
+    assert leaky_rows[-1]["residual_volume_ml"] > leaky_rows[0]["residual_volume_ml"]
+
+
+# ---------------------------------------------------------------------- checkpoints
+@pytest.fixture(scope="module")
+def checkpoint_file(tmp_path_factory) -> Path:
+    """The checkpoint a 3-day sham run leaves (written after 2 days) in ``out.partial``."""
+    path = tmp_path_factory.mktemp("ckpt") / "out.partial" / "checkpoint.json"
+    path.parent.mkdir()
+    master.run(sham(3.0), None, host="in-process", checkpoint=path)
+    return path
+
+
+def test_the_checksum_is_sha256_of_the_canonical_json():
+    """The rule stated for checkpoints: SHA-256 of every key but ``checksum``, as JSON with
+    sorted keys and no whitespace, so that any tool (or a later version) can verify one."""
+    data = {"t": 1.5, "checksum": "ignored", "a": [1, None, "x"], "b": {"z": 2, "y": True}}
+    canonical = b'{"a":[1,null,"x"],"b":{"y":true,"z":2},"t":1.5}'
+    assert master.checkpoint_checksum(data) == hashlib.sha256(canonical).hexdigest()
+    assert (
+        master.checkpoint_checksum({**data, "checksum": "other"})
+        == hashlib.sha256(canonical).hexdigest()
+    )
+
+
+def test_a_written_checkpoint_verifies_by_the_stated_rule(checkpoint_file):
+    data = json.loads(checkpoint_file.read_text())
+    body = {k: v for k, v in data.items() if k != "checksum"}
+    canonical = json.dumps(body, sort_keys=True, separators=(",", ":")).encode("utf-8")
+    assert data["checksum"] == hashlib.sha256(canonical).hexdigest()
+    assert 2.0 * DAY <= data["t"] < 3.0 * DAY
+    assert master.read_checkpoint(checkpoint_file) == data
+
+
+def _write(path: Path, data) -> Path:
+    path.write_text(json.dumps(data))
+    return path
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda d: d | {"t": d["t"] + 1.0}, "checksum does not match"),  # content changed
+        (lambda d: {k: v for k, v in d.items() if k != "checksum"}, "checksum does not match"),
+        (lambda d: {k: v for k, v in d.items() if k != "traces"}, "keys missing"),
+        (lambda d: [d], "keys missing"),
+    ],
+)
+def test_a_changed_checkpoint_is_refused(checkpoint_file, tmp_path, damage, message):
+    data = json.loads(checkpoint_file.read_text())
+    bad = damage(data)
+    if isinstance(bad, dict) and message == "keys missing":
+        bad["checksum"] = master.checkpoint_checksum(bad)  # only a key is wrong
+    path = _write(tmp_path / "checkpoint.json", bad)
+    with pytest.raises(master.CheckpointError, match=message) as err:
+        master.read_checkpoint(path)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "content",
+    [b"\xff\xfe not utf-8", b'{"t": 1', b"[" * 100_000 + b"]" * 100_000],
+    ids=["not-utf-8", "not-json", "too-deep"],
+)
+def test_an_unreadable_checkpoint_is_refused_with_the_way_out(tmp_path, content):
+    """Not UTF-8, not JSON, nested too deep for the parser: CheckpointError, not a crash;
+    the way out names the .partial directory to delete when the file is in one."""
+    for parent, way_out in (("out.partial", "delete"), ("elsewhere", "start the run afresh")):
+        path = tmp_path / parent / "checkpoint.json"
+        path.parent.mkdir()
+        path.write_bytes(content)
+        with pytest.raises(master.CheckpointError, match="not a readable checkpoint") as err:
+            master.read_checkpoint(path)
+        assert way_out in str(err.value)
+        assert ("delete" in str(err.value)) == (parent == "out.partial")
+
+
+def test_a_resumed_run_ends_as_the_uninterrupted_one(sham_run, checkpoint_file):
+    """From the checkpoint of day 2: the G&R state, the reference and the rows restored, the
+    third void computed again as the uninterrupted run did."""
+    resumed = master.run(
+        sham(3.0), None, host="in-process", checkpoint=checkpoint_file, resume=True
+    )
+    assert len(resumed.rows) == len(sham_run.rows)
+    for a, b in zip(resumed.rows, sham_run.rows, strict=True):
+        assert a.keys() == b.keys()
+        for key, value in b.items():
+            assert a[key] == (value if isinstance(value, str) else pytest.approx(value, rel=1e-9))
+    assert resumed.reference == sham_run.reference
+
+
+# ---------------------------------------------------------------------- traces
+def test_a_traced_void_under_an_inflow_series_is_whole(bladder_fmu, tmp_path):
+    """A piecewise-constant inflow moves the trigger away from the FMU's t_next_event: the
+    trace still holds its void's fill and flow (issue 16), and the trace's time is relative
+    to the trigger."""
+    lines = ["time [h],flow [ml/day]"] + [
+        f"{h},{0.84 * (1.5 if h % 2 else 0.6):.3f}" for h in range(60)
+    ]
+    (tmp_path / "q.csv").write_text("\n".join(lines) + "\n")
+    path = tmp_path / "s.toml"
+    path.write_text(
+        scenario_text(
+            "traced",
+            sham_days=0.0,
+            days=2.0,
+            obstructed=False,
+            tables='[inflow]\ncsv = "q.csv"\n',
+            trace_days="[0.2]",
+        )
+    )
+    result = master.run(scenario.load(path), bladder_fmu)
+    assert list(result.traces) == [0.2]
+    trace = result.traces[0.2]
+    void = next(r for r in result.rows if r["phase"] == "void" and r["tau_days"] >= 0.2)
+    times = [s["time"] for s in trace]
+    assert times == sorted(times) and times[0] < -3600.0 and times[-1] > 0.0
+    flow = [(a, b) for a, b in zip(trace, trace[1:], strict=False) if a["time"] >= 0.0]
+    voided = sum(0.5 * (a["Q"] + b["Q"]) * (b["time"] - a["time"]) for a, b in flow)
+    assert voided / ML == pytest.approx(void["void_volume_ml"], rel=0.02)
+    assert max(s["Q"] for s in trace) / ML == pytest.approx(void["Q_max_ml_s"], rel=0.02)
