@@ -254,3 +254,66 @@ def test_a_traced_void_under_an_inflow_series_is_whole(bladder_fmu, tmp_path):
     voided = sum(0.5 * (a["Q"] + b["Q"]) * (b["time"] - a["time"]) for a, b in flow)
     assert voided / ML == pytest.approx(void["void_volume_ml"], rel=0.02)
     assert max(s["Q"] for s in trace) / ML == pytest.approx(void["Q_max_ml_s"], rel=0.02)
+
+
+def _edit(data: dict, path: tuple, value) -> dict:
+    data = json.loads(json.dumps(data))
+    where = data
+    for p in path[:-1]:
+        where = where[p]
+    if value is DELETE:
+        del where[path[-1]]
+    else:
+        where[path[-1]] = value
+    return data
+
+
+DELETE = object()
+NAN, INF = math.nan, math.inf
+T_END = 3.0 * DAY  # sham(3.0)
+REFUSED = [
+    (("t",), -1.0), (("t",), T_END + 1.0), (("t",), NAN), (("t",), "1"), (("t",), True),
+    (("gr_state",), [1.5] * 10), (("gr_state",), [1.5] * 12), (("gr_state",), "x"),
+    (("gr_state", 0), 0.0), (("gr_state", 9), -1.0), (("gr_state", 3), NAN),
+    (("gr_state", 10), -1e-9), (("gr_state", 10), INF), (("gr_state", 10), None),
+    (("reference",), [1.0, 2.0]), (("reference",), [1.0, 2.0, NAN]), (("reference",), "x"),
+    (("reference",), [1.0, 2.0, 3.0, 4.0]),
+    (("rows",), {}), (("rows",), [1]), (("traces",), {}), (("traces",), [[1.0]]),
+    (("traces",), [[1.0, [], 2]]),
+    (("master",), []), (("master", "chunk"), DELETE), (("master", "extra"), 1),
+    (("master", "t_update"), NAN), (("master", "next_checkpoint"), INF),
+    (("master", "t_update"), "0"),
+    (("master", "chunk"), 0.0), (("master", "chunk"), -1.0), (("master", "chunk"), NAN),
+    (("master", "changes_done"), 3), (("master", "changes_done"), -1),
+    (("master", "changes_done"), 1.0),
+    (("master", "pending_traces"), "x"), (("master", "pending_traces"), [NAN]),
+    (("master", "pending_traces"), [1.0, "2"]), (("fmu_state",), 12),
+]  # fmt: skip
+ACCEPTED = [
+    (("t",), 0.0), (("t",), T_END), (("t",), 1), (("gr_state", 10), 0.0),
+    (("gr_state", 0), 1e-300), (("reference",), None), (("reference",), [1, 2.0, -3.0]),
+    (("rows",), []), (("traces",), []), (("traces",), [[1.0, []]]),
+    (("master", "changes_done"), 0), (("master", "changes_done"), 2),
+    (("master", "chunk"), 1e-9), (("master", "t_update"), -5.0),
+    (("master", "pending_traces"), []), (("master", "pending_traces"), [1, 2.5]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("path, value", REFUSED, ids=lambda x: repr(x)[:30])
+def test_a_checkpoint_value_out_of_its_range_is_refused(checkpoint_file, path, value):
+    """The ranges the refusal states (a checksum does not prove the writer was sane)."""
+    good = json.loads(checkpoint_file.read_text())
+    data = _edit(good, path, value)
+    with pytest.raises(master.CheckpointError, match="not resumed") as err:
+        master._check_checkpoint_values(data, T_END, checkpoint_file, tuple(good["master"]))
+    name = path[-1] if path[0] == "master" and path[-1] != "extra" else path[0]
+    if value is not DELETE:
+        assert str(name) in str(err.value)
+
+
+@pytest.mark.parametrize("path, value", ACCEPTED, ids=lambda x: repr(x)[:30])
+def test_a_checkpoint_value_on_the_edge_of_its_range_is_accepted(checkpoint_file, path, value):
+    good = json.loads(checkpoint_file.read_text())
+    data = _edit(good, path, value)
+    # the names the run's class checkpoints (the coupling scheme's own among them)
+    master._check_checkpoint_values(data, T_END, checkpoint_file, tuple(good["master"]))
