@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DAY = 86400.0
 ML = 1e-6  # m3
 SHAM_MASS_G = 0.11  # Table 2
+R_0_MM = parameters.get("sham").values()["R_0"] * 1e3
 P_C_BOO = 8487.0  # Pa, the obstruction's opening pressure (scenario_files.OBSTRUCTION_BOO)
 
 
@@ -95,8 +96,9 @@ def test_void_rows_are_consistent_with_the_spherical_wall(sham_run):
     sphere of R_F holds the void and the residual (less the few ul that flowed in during
     the void); Q_mean is volume / duration; h = v_hat H_0 / lambda_F^2; mass = sham mass *
     v_hat."""
-    H_0 = parameters.get("sham").values()["H_0"] * 1e3  # mm
-    R_0 = parameters.get("sham").values()["R_0"] * 1e3
+    sham_values = parameters.get("sham").values()
+    H_0 = sham_values["H_0"] * 1e3  # mm
+    R_0 = sham_values["R_0"] * 1e3
     voids = [r for r in sham_run.rows if r["phase"] == "void"]
     assert len(voids) == 3
     for r in voids:
@@ -109,6 +111,18 @@ def test_void_rows_are_consistent_with_the_spherical_wall(sham_run):
         assert r["thickness_mm"] == pytest.approx(g * H_0 / (r["R_F_mm"] / R_0) ** 2, rel=1e-9)
         assert r["mass_g"] == pytest.approx(SHAM_MASS_G * g, rel=1e-12)
         assert 0.0 <= r["clock_h"] < 24.0
+        # Eq. 18: fibre stretches (max, mode, min) = lambda_F / recruitment (min, mode, max);
+        # the SMC stretch at kappa_F is lambda_F / lambda_Rm
+        lam_F = r["R_F_mm"] / R_0
+        assert r["lambda_m_F"] == pytest.approx(lam_F / r["lambda_Rm"], rel=1e-9)
+        for layer in ("LP", "DL", "AD"):
+            for fibre, recruitment in (("max", "min"), ("mode", "mode"), ("min", "max")):
+                assert r[f"lambda_c_{layer}_{fibre}"] == pytest.approx(
+                    lam_F / r[f"lambda_Rc_{layer}_{recruitment}"], rel=1e-12
+                )
+        # the sham bladder stays homeostatic: its state is the parameter set's
+        for key in ("m_smc", "lambda_Rm", *(k for k in r if k.startswith("lambda_Rc_"))):
+            assert r[key] == pytest.approx(sham_values[key], rel=1e-8), key
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +146,9 @@ def test_a_leaky_row_has_zeros_for_the_void_and_the_state_it_leaks_at(leaky_rows
         assert (r["time_to_Q_max_s"], r["BOOI_class"], r["BCI_class"]) == (0.0, "", "")
         assert r["R_V_mm"] == r["R_F_mm"] and r["lambda_m_V"] == r["lambda_m_F"]
         assert sphere_ml(r["R_F_mm"]) == pytest.approx(r["residual_volume_ml"], rel=1e-9)
+        assert r["clock_h"] == pytest.approx((r["tau_days"] * 24.0) % 24.0, abs=1e-9)  # tau = t
+        lam = r["R_F_mm"] / R_0_MM
+        assert r["lambda_c_DL_max"] == pytest.approx(lam / r["lambda_Rc_DL_min"], rel=1e-12)
     assert leaky_rows[-1]["P_max_Pa"] == pytest.approx(P_C_BOO, rel=1e-3)
     assert leaky_rows[-1]["residual_volume_ml"] > leaky_rows[0]["residual_volume_ml"]
 
@@ -317,3 +334,23 @@ def test_a_checkpoint_value_on_the_edge_of_its_range_is_accepted(checkpoint_file
     data = _edit(good, path, value)
     # the names the run's class checkpoints (the coupling scheme's own among them)
     master._check_checkpoint_values(data, T_END, checkpoint_file, tuple(good["master"]))
+
+
+def test_a_traced_void_is_whole_and_timed_from_its_trigger():
+    """In-process, constant inflow: the trace of the first void triggered on or after each
+    trace day holds the fill (at most 2 days of it) at zero flow, then the flow from time 0,
+    whose integral is the void's volume (trapezoids over 0.05 s steps)."""
+    result = master.run(replace(sham(3.0), trace_days=[0.5, 1.5]), None, host="in-process")
+    assert sorted(result.traces) == [0.5, 1.5]
+    voids = [r for r in result.rows if r["phase"] == "void"]
+    for day, void in zip((0.5, 1.5), voids, strict=False):
+        trace = result.traces[day]
+        times = [s["time"] for s in trace]
+        assert times == sorted(times) and -2.0 * DAY <= times[0] < -0.5 * DAY
+        assert all(s["Q"] == 0.0 for s in trace if s["time"] < 0.0)
+        flow = [s for s in trace if s["time"] >= 0.0]
+        assert 0.0 <= flow[0]["time"] < 0.1 and len(flow) > 200
+        voided = sum(0.5 * (a["Q"] + b["Q"]) * (b["time"] - a["time"])
+                     for a, b in zip(flow, flow[1:], strict=False))  # fmt: skip
+        assert voided / ML == pytest.approx(void["void_volume_ml"], rel=0.01)
+        assert max(s["P"] for s in trace) == pytest.approx(void["P_max_Pa"], rel=0.01)
