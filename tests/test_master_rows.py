@@ -354,3 +354,105 @@ def test_a_traced_void_is_whole_and_timed_from_its_trigger():
                      for a, b in zip(flow, flow[1:], strict=False))  # fmt: skip
         assert voided / ML == pytest.approx(void["void_volume_ml"], rel=0.01)
         assert max(s["P"] for s in trace) == pytest.approx(void["P_max_Pa"], rel=0.01)
+
+
+# ---------------------------------------------------------------------- the run's frame
+def test_growth_law_takes_the_scenarios_rates_and_the_sets_set_point():
+    """boo_gf1.toml's [growth] table (read here as TOML) and the sham set's lambda_m_h."""
+    import tomllib
+
+    from cmmg_fmu.parameters.sham import DEPOSITION
+
+    growth = tomllib.loads((ROOT / "scenarios" / "boo_gf1.toml").read_text())["growth"]
+    values = parameters.get("sham").values()
+    law = master.growth_law(scenario.load(ROOT / "scenarios" / "boo_gf1.toml"), values)
+    assert (law.alpha_c, law.alpha_m, law.beta_m) == (
+        growth["alpha_c"], growth["alpha_m"], growth["beta_m"]
+    )  # fmt: skip
+    assert law.law == growth["law"] == "GF1"
+    assert law.time_unit == growth["time_unit_days"] * DAY
+    assert law.lambda_m_h == values["lambda_m_h"] == 1.5
+    assert law.m_smc_max == math.inf  # no bound unless the scenario sets one
+    assert law.deposition == DEPOSITION
+
+
+def test_the_host_kinds_are_checked():
+    sc = sham(1.0)
+    with pytest.raises(ValueError, match="needs the path"):
+        master.run(sc, None)  # host="fmu" without an FMU
+    inflow = replace(sc, inflow={"csv": "q.csv"})
+    with pytest.raises(ValueError, match="internal urethra only"):
+        master.run(inflow, None, host="in-process")
+    with pytest.raises(ValueError, match="internal urethra only"):
+        master.run(replace(sc, urethra={"model": "linear"}), None, host="in-process")
+
+
+def test_progress_reports_the_days_done():
+    days = []
+    master.run(sham(2.0), None, progress=days.append, host="in-process")
+    assert days == sorted(days) and len(days) >= 2
+    assert days[-1] == pytest.approx(2.0, abs=1e-9)  # days of real time, sham_days included
+    assert 0.0 < days[0] <= 1.0 + 1e-3  # the first step ends at the first void (day 1)
+
+
+def test_the_input_changes_come_on_their_days(tmp_path, monkeypatch):
+    """An obstruction at tau = 0, a step of it, a release back to the set's urethra: each
+    set on its day (recorded on the host), and the G&R reference is the last sham void."""
+    import cmmg_fmu.cosim.inprocess as inprocess
+
+    changes = []
+
+    class Recording(inprocess.InProcessHost):
+        def set(self, values):
+            if "P_c" in values:
+                changes.append((self.t / DAY, values["P_c"], values["alpha"]))
+            super().set(values)
+
+    monkeypatch.setattr(inprocess, "InProcessHost", Recording)
+    path = tmp_path / "s.toml"
+    path.write_text(
+        scenario_text("steps", sham_days=1.5, days=2.0).replace(
+            "alpha = 8.904e9\n", "alpha = 8.904e9\nsteps = [[0.5, 9000.0, 9.0e9]]\n"
+            "release_day = 1.5\n"
+        )
+    )  # fmt: skip
+    result = master.run(scenario.load(path), None, host="in-process")
+    values = parameters.get("sham").values()
+    sham_P_c, sham_alpha = values["P_c"], values["alpha"]
+    starts = [c for c in changes if c[0] == 0.0]  # the set's values at the start
+    assert starts == [(0.0, sham_P_c, sham_alpha)]
+    later = [c for c in changes if c[0] > 0.0]
+    assert [(p, a) for _, p, a in later] == [
+        (8487.0, 8.904e9),
+        (9000.0, 9.0e9),
+        (sham_P_c, sham_alpha),
+    ]
+    assert [d for d, _, _ in later] == pytest.approx([1.5, 2.0, 3.0], abs=1e-6 / DAY)
+    assert 1.5 < result.rows[-1]["tau_days"] <= 2.0  # filling after the release: no row
+    sham_voids = [r for r in result.rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
+    last = sham_voids[-1]
+    assert len(sham_voids) == 1 and any(r["tau_days"] > 0.0 for r in result.rows)
+    ref = result.reference
+    assert ref.void_volume == pytest.approx(last["void_volume_ml"] * ML, rel=1e-13)
+    assert ref.Q_mean == pytest.approx(last["Q_mean_ml_s"] * ML, rel=1e-13)
+    assert ref.contractile_range == pytest.approx(last["lambda_m_F"] - last["lambda_m_V"])
+
+
+def test_an_instance_the_caller_owns_is_reset_and_reused(bladder_fmu):
+    """A sweep's worker runs many samples on one FMU instance: each run starts afresh
+    (fmi2Reset) and gives the rows of a run on its own instance; the instance stays open."""
+    from cmmg_fmu.cosim.host import FMUHost
+
+    sc = sham(2.0)
+    alone = master.run(sc, None, host="in-process").rows
+    host = FMUHost(bladder_fmu, instance_name="reused")
+    try:
+        for _ in range(2):
+            rows = master.run(sc, host).rows
+            assert len(rows) == len(alone)
+            for a, b in zip(rows, alone, strict=True):
+                assert a["tau_days"] == pytest.approx(b["tau_days"], rel=1e-9)
+                assert a["void_volume_ml"] == pytest.approx(b["void_volume_ml"], rel=1e-9)
+        host.step(60.0)  # still open
+    finally:
+        host.close()
