@@ -396,8 +396,9 @@ def test_progress_reports_the_days_done():
 
 
 def test_the_input_changes_come_on_their_days(tmp_path, monkeypatch):
-    """An obstruction at tau = 0, a step of it, a release back to the set's urethra: each
-    set on its day (recorded on the host), and the G&R reference is the last sham void."""
+    """An obstruction at tau = 0, a release back to the set's urethra and a later step (a
+    second obstruction): each set on its day in the order of the days (recorded on the
+    host), and the G&R reference is the last sham void's, frozen from tau = 0 on."""
     import cmmg_fmu.cosim.inprocess as inprocess
 
     changes = []
@@ -411,31 +412,29 @@ def test_the_input_changes_come_on_their_days(tmp_path, monkeypatch):
     monkeypatch.setattr(inprocess, "InProcessHost", Recording)
     path = tmp_path / "s.toml"
     path.write_text(
-        scenario_text("steps", sham_days=1.5, days=2.0).replace(
-            "alpha = 8.904e9\n", "alpha = 8.904e9\nsteps = [[0.5, 9000.0, 9.0e9]]\n"
-            "release_day = 1.5\n"
+        scenario_text("steps", sham_days=2.5, days=2.0).replace(
+            "alpha = 8.904e9\n", "alpha = 8.904e9\nsteps = [[1.0, 9000.0, 9.0e9]]\n"
+            "release_day = 0.5\n"
         )
     )  # fmt: skip
     result = master.run(scenario.load(path), None, host="in-process")
     values = parameters.get("sham").values()
-    sham_P_c, sham_alpha = values["P_c"], values["alpha"]
-    starts = [c for c in changes if c[0] == 0.0]  # the set's values at the start
-    assert starts == [(0.0, sham_P_c, sham_alpha)]
+    sham_urethra = (values["P_c"], values["alpha"])
+    assert [c for c in changes if c[0] == 0.0] == [(0.0, *sham_urethra)]  # the start
     later = [c for c in changes if c[0] > 0.0]
-    assert [(p, a) for _, p, a in later] == [
-        (8487.0, 8.904e9),
-        (9000.0, 9.0e9),
-        (sham_P_c, sham_alpha),
-    ]
-    assert [d for d, _, _ in later] == pytest.approx([1.5, 2.0, 3.0], abs=1e-6 / DAY)
-    assert 1.5 < result.rows[-1]["tau_days"] <= 2.0  # filling after the release: no row
+    assert [(p, a) for _, p, a in later] == [(8487.0, 8.904e9), sham_urethra, (9000.0, 9.0e9)]
+    assert [d for d, _, _ in later] == pytest.approx([2.5, 3.0, 3.5], abs=1e-6 / DAY)
+    assert 0.0 < result.rows[-1]["tau_days"] <= 2.0
     sham_voids = [r for r in result.rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
-    last = sham_voids[-1]
-    assert len(sham_voids) == 1 and any(r["tau_days"] > 0.0 for r in result.rows)
+    first, last = sham_voids[0], sham_voids[-1]
+    assert len(sham_voids) == 2
+    assert abs(first["void_volume_ml"] / last["void_volume_ml"] - 1.0) > 1e-12  # tell apart
     ref = result.reference
-    assert ref.void_volume == pytest.approx(last["void_volume_ml"] * ML, rel=1e-13)
-    assert ref.Q_mean == pytest.approx(last["Q_mean_ml_s"] * ML, rel=1e-13)
-    assert ref.contractile_range == pytest.approx(last["lambda_m_F"] - last["lambda_m_V"])
+    assert ref.void_volume == pytest.approx(last["void_volume_ml"] * ML, rel=1e-14)
+    assert ref.Q_mean == pytest.approx(last["Q_mean_ml_s"] * ML, rel=1e-14)
+    assert ref.contractile_range == pytest.approx(
+        last["lambda_m_F"] - last["lambda_m_V"], rel=1e-14
+    )
 
 
 def test_an_instance_the_caller_owns_is_reset_and_reused(bladder_fmu):
