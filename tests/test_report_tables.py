@@ -349,6 +349,7 @@ def test_the_lock_removes_only_the_temporaries_of_dead_processes(tmp_path):
     checkpoint = partial / "checkpoint.json"
     for f in (stale_tmp, live_tmp, checkpoint):
         f.write_text("{}")
+    files.lock_path(out).write_text("123456789012\n")  # a killed holder's, longer than ours
     with files.result_lock(out) as lock:
         assert lock == tmp_path / ".R.lock"
         assert lock.read_text() == f"{os.getpid()}\n"
@@ -429,3 +430,24 @@ def test_write_failure_is_one_line():
     assert files.write_failure(other, "/x").endswith(": Input/output error")
     assert files.write_failure(OSError("plain"), "/x").endswith(": plain")
     assert files.backup_path("/a/R") == Path("/a/R.previous")
+
+
+def test_the_writers_make_the_parent_directories(tmp_path):
+    out = tmp_path / "a" / "b" / "R"
+    with files.result_lock(out):
+        assert files.lock_path(out).parent.is_dir()
+    out2 = tmp_path / "c" / "d" / "R"
+    with files.atomic_directory(out2) as tmp:
+        (tmp / "x").write_text("1")
+    assert (out2 / "x").read_text() == "1"
+
+
+def test_a_directory_that_appeared_during_the_block_is_not_replaced_without_force(tmp_path):
+    out = tmp_path / "R"
+    with pytest.raises(files.ResultDirError, match="pass --force"):
+        with files.atomic_directory(out, replace=False) as tmp:
+            (tmp / "x").write_text("new")
+            out.mkdir()  # another writer's result, finished meanwhile
+            (out / "x").write_text("theirs")
+    assert (out / "x").read_text() == "theirs"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["R"]
