@@ -40,12 +40,15 @@ def sphere_ml(radius_mm: float) -> float:
     return 4.0 / 3.0 * math.pi * (radius_mm / 10.0) ** 3  # cm3 = ml
 
 
-@pytest.fixture(scope="module")
+# The runs are function-scoped fixtures (a fraction of a second each): mutmut re-runs only
+# the tests that ran a mutated function themselves, and a module-scoped fixture runs inside
+# the first test that asks for it only.
+@pytest.fixture
 def sham_run():
     return master.run(sham(3.0), None, host="in-process")
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def first_void_read_directly():
     """The sham bladder run to the end of its first void without the master, stepping to the
     FMU's events, and its ``last_void.*`` outputs (SI) read then."""
@@ -125,7 +128,7 @@ def test_void_rows_are_consistent_with_the_spherical_wall(sham_run):
             assert r[key] == pytest.approx(sham_values[key], rel=1e-8), key
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 def leaky_rows(tmp_path_factory):
     """boo_gf1 obstructed at once: the first contraction fails and the bladder leaks."""
     path = tmp_path_factory.mktemp("leaky") / "leaky.toml"
@@ -154,13 +157,23 @@ def test_a_leaky_row_has_zeros_for_the_void_and_the_state_it_leaks_at(leaky_rows
 
 
 # ---------------------------------------------------------------------- checkpoints
-@pytest.fixture(scope="module")
-def checkpoint_file(tmp_path_factory) -> Path:
+def _checkpoint(where: Path) -> Path:
     """The checkpoint a 3-day sham run leaves (written after 2 days) in ``out.partial``."""
-    path = tmp_path_factory.mktemp("ckpt") / "out.partial" / "checkpoint.json"
+    path = where / "out.partial" / "checkpoint.json"
     path.parent.mkdir()
     master.run(sham(3.0), None, host="in-process", checkpoint=path)
     return path
+
+
+@pytest.fixture
+def checkpoint_file(tmp_path) -> Path:
+    return _checkpoint(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def a_checkpoint(tmp_path_factory) -> Path:
+    """One for the tests of the reader (they do not test the writer)."""
+    return _checkpoint(tmp_path_factory.mktemp("ckpt"))
 
 
 def test_the_checksum_is_sha256_of_the_canonical_json():
@@ -198,8 +211,8 @@ def _write(path: Path, data) -> Path:
         (lambda d: [d], "keys missing"),
     ],
 )
-def test_a_changed_checkpoint_is_refused(checkpoint_file, tmp_path, damage, message):
-    data = json.loads(checkpoint_file.read_text())
+def test_a_changed_checkpoint_is_refused(a_checkpoint, tmp_path, damage, message):
+    data = json.loads(a_checkpoint.read_text())
     bad = damage(data)
     if isinstance(bad, dict) and message == "keys missing":
         bad["checksum"] = master.checkpoint_checksum(bad)  # only a key is wrong
@@ -317,23 +330,23 @@ ACCEPTED = [
 
 
 @pytest.mark.parametrize("path, value", REFUSED, ids=lambda x: repr(x)[:30])
-def test_a_checkpoint_value_out_of_its_range_is_refused(checkpoint_file, path, value):
+def test_a_checkpoint_value_out_of_its_range_is_refused(a_checkpoint, path, value):
     """The ranges the refusal states (a checksum does not prove the writer was sane)."""
-    good = json.loads(checkpoint_file.read_text())
+    good = json.loads(a_checkpoint.read_text())
     data = _edit(good, path, value)
     with pytest.raises(master.CheckpointError, match="not resumed") as err:
-        master._check_checkpoint_values(data, T_END, checkpoint_file, tuple(good["master"]))
+        master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]))
     name = path[-1] if path[0] == "master" and path[-1] != "extra" else path[0]
     if value is not DELETE:
         assert str(name) in str(err.value)
 
 
 @pytest.mark.parametrize("path, value", ACCEPTED, ids=lambda x: repr(x)[:30])
-def test_a_checkpoint_value_on_the_edge_of_its_range_is_accepted(checkpoint_file, path, value):
-    good = json.loads(checkpoint_file.read_text())
+def test_a_checkpoint_value_on_the_edge_of_its_range_is_accepted(a_checkpoint, path, value):
+    good = json.loads(a_checkpoint.read_text())
     data = _edit(good, path, value)
     # the names the run's class checkpoints (the coupling scheme's own among them)
-    master._check_checkpoint_values(data, T_END, checkpoint_file, tuple(good["master"]))
+    master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]))
 
 
 def test_a_traced_void_is_whole_and_timed_from_its_trigger():
