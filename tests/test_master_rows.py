@@ -5,6 +5,7 @@ short run through the FMU with an inflow series."""
 
 from __future__ import annotations
 
+import base64
 import hashlib
 import json
 import math
@@ -195,6 +196,29 @@ def test_a_written_checkpoint_verifies_by_the_stated_rule(checkpoint_file):
     assert data["checksum"] == hashlib.sha256(canonical).hexdigest()
     assert 2.0 * DAY <= data["t"] < 3.0 * DAY
     assert master.read_checkpoint(checkpoint_file) == data
+    # the G&R reference it holds: the set points of the first void (sham_days = 0: tau = 0
+    # from the start, and the set points are frozen from tau = 0 on)
+    first = [r for r in data["rows"] if r["phase"] == "void"][0]
+    assert data["reference"] == pytest.approx(
+        [first["void_volume_ml"] * ML, first["Q_mean_ml_s"] * ML,
+         first["lambda_m_F"] - first["lambda_m_V"]], rel=1e-13, abs=0.0
+    )  # fmt: skip
+
+
+def test_a_state_the_fmu_refuses_is_a_checkpoint_error(checkpoint_file):
+    """A checkpoint with a good checksum whose FMU state the slave does not accept."""
+    data = json.loads(checkpoint_file.read_text())
+    data["fmu_state"] = base64.b64encode(b'{"not": "a state"}').decode("ascii")
+    data["checksum"] = master.checkpoint_checksum(data)
+    checkpoint_file.write_text(json.dumps(data))
+    with pytest.raises(master.CheckpointError, match="the FMU refused its saved state") as err:
+        master.run(sham(3.0), None, host="in-process", checkpoint=checkpoint_file, resume=True)
+    assert str(checkpoint_file) in str(err.value)
+    data["fmu_state"] = "not base64!"
+    data["checksum"] = master.checkpoint_checksum(data)
+    checkpoint_file.write_text(json.dumps(data))
+    with pytest.raises(master.CheckpointError, match="fmu_state is not base64"):
+        master.run(sham(3.0), None, host="in-process", checkpoint=checkpoint_file, resume=True)
 
 
 def _write(path: Path, data) -> Path:
@@ -443,10 +467,10 @@ def test_the_input_changes_come_on_their_days(tmp_path, monkeypatch):
     assert len(sham_voids) == 2
     assert abs(first["void_volume_ml"] / last["void_volume_ml"] - 1.0) > 1e-12  # tell apart
     ref = result.reference
-    assert ref.void_volume == pytest.approx(last["void_volume_ml"] * ML, rel=1e-14)
-    assert ref.Q_mean == pytest.approx(last["Q_mean_ml_s"] * ML, rel=1e-14)
+    assert ref.void_volume == pytest.approx(last["void_volume_ml"] * ML, rel=1e-14, abs=0.0)
+    assert ref.Q_mean == pytest.approx(last["Q_mean_ml_s"] * ML, rel=1e-14, abs=0.0)
     assert ref.contractile_range == pytest.approx(
-        last["lambda_m_F"] - last["lambda_m_V"], rel=1e-14
+        last["lambda_m_F"] - last["lambda_m_V"], rel=1e-14, abs=0.0
     )
 
 
