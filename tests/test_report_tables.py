@@ -101,6 +101,7 @@ def test_target_table_of_a_sham_run_holds_both_columns_to_the_sham_rat():
 def test_target_table_of_an_obstructed_run_holds_the_4_weeks_to_the_boo_rats():
     rows = [
         void(-1.0, Q_max_ml_s=0.12, Q_mean_ml_s=0.08),
+        void(-0.6, Q_max_ml_s=0.20, Q_mean_ml_s=0.09),
         void(-0.2, Q_max_ml_s=0.10, Q_mean_ml_s=0.08),  # the last sham void
         leaky(0.5, mass_g=0.2, R_F_mm=9.0),
         void(10.0, Q_max_ml_s=0.01, Q_mean_ml_s=0.01),
@@ -125,11 +126,11 @@ def test_target_table_of_an_obstructed_run_holds_the_4_weeks_to_the_boo_rats():
     assert peak["paper_model"] == mean["paper_model"] == 0.75
     assert peak["inside_band"] is None  # decision 32: the mean-flow fall is held to 75 %
     assert mean["inside_band"] is True  # |0.725 - 0.75| <= 0.05
-    rows[4]["Q_mean_ml_s"] = 0.016  # a fall of 0.80: on the band's edge
+    rows[5]["Q_mean_ml_s"] = 0.016  # a fall of 0.80: on the band's edge
     assert by_key(report.target_table(rows, True))["4 weeks", "mean flow fall (1)"][
         "inside_band"
     ] is (abs((1.0 - 0.016 / 0.08) - 0.75) <= 0.05)
-    rows[4]["Q_mean_ml_s"] = 0.012  # 0.85
+    rows[5]["Q_mean_ml_s"] = 0.012  # 0.85
     assert (
         by_key(report.target_table(rows, True))["4 weeks", "mean flow fall (1)"]["inside_band"]
         is False
@@ -239,11 +240,11 @@ def test_experiment_text():
 # ---------------------------------------------------------------------- timeline
 def test_timeline_of_an_obstructed_run():
     rows = [void(-1.0, void_volume_ml=0.84), void(-0.1, void_volume_ml=0.80),
-            leaky(0.5), void(6.0, void_volume_ml=0.3), void(9.0, void_volume_ml=0.759),
+            leaky(0.5), void(0.9, void_volume_ml=0.3), void(9.0, void_volume_ml=0.759),
             void(12.0, void_volume_ml=0.76),
             void(28.0, Q_max_ml_s=0.055, Q_mean_ml_s=0.021)]  # fmt: skip
     tl = report.timeline(rows, obstructed=True)
-    assert tl["first_void_after_obstruction_day"] == 6.0
+    assert tl["first_void_after_obstruction_day"] == 0.9
     assert tl["voiding_restored"] is True
     assert tl["void_volume_restored_day"] == 12.0  # 0.76 = 95 % of the last sham void, 0.80
     assert tl["paper"]["void_volume_restored_day"] == 14.0
