@@ -322,7 +322,15 @@ def _edit(data: dict, path: tuple, value) -> dict:
     return data
 
 
-DELETE = object()
+class _Delete:
+    """The marker of a key to remove (its repr names it: test ids must be the same in every
+    pytest-xdist worker, and an object()'s repr holds its address)."""
+
+    def __repr__(self) -> str:
+        return "DELETE"
+
+
+DELETE = _Delete()
 NAN, INF = math.nan, math.inf
 T_END = 3.0 * DAY  # sham(3.0)
 REFUSED = [
