@@ -346,3 +346,18 @@ def test_a_contraction_whose_rise_time_is_cut_below_its_age_fails_at_once():
     assert c.next_event_time() == pytest.approx(3.0 + (S / 1e-3 - 1.0) ** 0.25, rel=1e-12)
     assert c.volumes()[0] == pytest.approx(V, rel=1e-12)
     assert V == pytest.approx(V_trigger + 3.0 * SHAM["Q_in"], rel=1e-12)
+
+
+def test_a_non_finite_start_fails_before_any_evaluation():
+    """y0 = NaN: status -1 with a message, and nfev counts the evaluations made: none."""
+    calls = []
+    bad = dopri.solve(lambda t, y: calls.append(t) or [1.0], (0.0, 1.0), [math.nan], 1e-8, 1e-10)
+    assert bad.status == -1 and bad.message and bad.nfev == len(calls) == 0
+
+
+def test_a_cycle_without_a_start_volume_starts_unloaded():
+    """V_start not given: the bladder starts at its unloaded volume 4/3 pi R_0^3."""
+    c = Micturition(bladder_from_values(SHAM), inputs_from_values(SHAM))
+    V_0 = 4.0 / 3.0 * math.pi * SHAM["R_0"] ** 3
+    assert c.volumes()[0] == pytest.approx(V_0, rel=1e-12)
+    assert c.outputs()["lambda"] == pytest.approx(1.0, rel=1e-12)
