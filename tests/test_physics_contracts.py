@@ -303,27 +303,18 @@ def test_lowering_p_c_below_the_bladders_pressure_drains_it_to_eq14(rtol):
     assert V - SHAM["V_start"] == pytest.approx(V_in - V_out, rel=1e-9)
 
 
-@pytest.mark.parametrize(
-    "rtol",
-    [
-        pytest.param(
-            1e-6,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="with the sham set's rtol 1e-6 the drain never reaches leak_settled "
-                "(its band, 1e-9 of Eq. 14's pressure, is below the integrator's tolerance): "
-                "it drains on, horizon after horizon, P within 1e-6 of Eq. 14",
-            ),
-        ),
-        1e-8,
-    ],
-)
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
 def test_the_drain_settles_into_the_steady_leak_of_eq14(rtol):
     """The drain ends at the event leak_settled in the closed-form steady leak (the
-    micturition module's docstring: the leaking bladder sits at Eq. 14 and leaks Q_in)."""
+    micturition module's docstring: the leaking bladder sits at Eq. 14 and leaks Q_in).
+    With the sham set's rtol 1e-6 it never did: RK45 hovers within ~2e-6 of Eq. 14, and the
+    band was 1e-9 of it; the band above Eq. 14 is now 10 rtol, and the drain settles inside
+    it, within 2 h, at 5 rtol above Eq. 14 (the event aims at the band's middle)."""
     c = _drained(rtol, 2.0)
     assert c.state.leak_steady
     assert c.outputs()["Q"] == SHAM["Q_in"]
+    p_leak = 100.0 + SHAM["alpha"] * SHAM["Q_in"]
+    assert c.outputs()["P"] == pytest.approx(p_leak * (1.0 + 5.0 * rtol), rel=1e-3 * rtol)
 
 
 def test_a_contraction_whose_rise_time_is_cut_below_its_age_fails_at_once():

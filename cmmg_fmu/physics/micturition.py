@@ -45,6 +45,11 @@ S_OFF = 1e-3
 HORIZON = {VOIDING: 3600.0, LEAKING: 3600.0, "external": 3600.0}
 #: Relative pressure tolerance within which a leaking bladder counts as at its leak pressure.
 LEAK_RTOL = 1e-9
+#: A bladder draining down to its leak pressure counts as there within this many integrator
+#: tolerances above it: RK45 approaches the equilibrium of the drain only to about its rtol
+#: (the step grows to the stability limit and the state hovers there, within ~2e-6 of Eq. 14
+#: at rtol 1e-6), so a band of 1e-9 was never entered and the drain never settled.
+LEAK_SETTLE_RTOLS = 10.0
 #: Guard against event loops: transitions allowed in a row without time advancing by more
 #: than STALL_WINDOW. A long advance may hold any number of events (a year at a high inflow
 #: is ten thousand voids); a stream of events that stands still is refused.
@@ -562,7 +567,7 @@ class Micturition(CycleBase):
             # upper side the next segment drains again for a fraction of a microsecond, event
             # after event (issue 13: >1e5 events under an hourly inflow, whose every fall of
             # Q_in starts such a drain).
-            target = self._leak_pressure() * (1.0 + 0.5 * LEAK_RTOL)
+            target = self._leak_pressure() + 0.5 * self._drain_band()
             add(
                 "leak_settled",
                 lambda tau, y: b.passive_pressure(b.stretch(y[0] * scale)) - target,
@@ -702,13 +707,19 @@ class Micturition(CycleBase):
         """Filling below the leak pressure of Eq. 14, steady leak at it, draining above it."""
         s = self.state
         p_leak = self._leak_pressure()
-        band = LEAK_RTOL * p_leak
-        if p > p_leak + band:
+        if p > p_leak + self._drain_band():
             s.phase, s.leak_steady = LEAKING, False
-        elif p >= p_leak - band and p > 0.0:
+        elif p >= p_leak * (1.0 - LEAK_RTOL) and p > 0.0:
             s.phase, s.leak_steady = LEAKING, True
         else:
             s.phase, s.leak_steady = FILLING, False
+
+    def _drain_band(self) -> float:
+        """Pa above Eq. 14's pressure within which the leak counts as steady: LEAK_RTOL of
+        it, or LEAK_SETTLE_RTOLS integrator tolerances if that is wider (below it the band
+        stays LEAK_RTOL: a filling bladder reaches the leak pressure in closed form)."""
+        p_leak = self._leak_pressure()
+        return p_leak * max(LEAK_RTOL, LEAK_SETTLE_RTOLS * self.settings.rtol)
 
     def _external_phase(self) -> int:
         s, inputs = self.state, self.inputs
