@@ -179,6 +179,24 @@ def test_a_sham_run_prints_its_rows_the_missed_trace_day_and_the_targets(tmp_pat
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "sham.toml"]
 
 
+def test_the_progress_bar_counts_simulated_days_to_the_end(tmp_path, capsys):
+    """Quick start: a progress bar over simulated days (sham + obstructed days in all)."""
+    path = scenario(tmp_path, "bar", sham_days=0.25, days=0.5, obstructed=True)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
+    states = re.findall(r"bar: +(\d+)%\|[^|]*\| ([0-9.]+)/([0-9.]+) ", capsys.readouterr().err)
+    assert states[0][1:] == ("0", "0.75")
+    assert states[-1] == ("100", "0.75", "0.75")
+    assert any(0.0 < float(done) < 0.75 for _, done, _ in states)  # it moved on the way
+
+
+def test_cmmg_help_lists_run(capsys):
+    """docs/cli.md's table: run, 'run a G&R scenario through the FMU'."""
+    with pytest.raises(SystemExit) as stop:
+        main(["--help"])
+    assert stop.value.code == 0
+    assert re.search(r"^ +run +run a G&R scenario through the FMU$", capsys.readouterr().out, re.M)
+
+
 def test_a_run_whose_trace_days_all_have_a_void_has_no_trace_notice(tmp_path, capsys):
     path, out = sham(tmp_path, trace_days="[0.5]"), tmp_path / "out"
     rc, lines, err = run(capsys, path, "--out", out)
