@@ -185,8 +185,7 @@ def test_the_progress_bar_counts_simulated_days_to_the_end(tmp_path, capsys):
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 0
     states = re.findall(r"bar: +(\d+)%\|[^|]*\| ([0-9.]+)/([0-9.]+) ", capsys.readouterr().err)
     assert states[0][1:] == ("0", "0.75")
-    assert states[-1] == ("100", "0.75", "0.75")
-    assert any(0.0 < float(done) < 0.75 for _, done, _ in states)  # it moved on the way
+    assert states[-1] == ("100", "0.75", "0.75")  # (tqdm draws at most every 0.1 s between)
 
 
 def test_cmmg_help_lists_run(capsys):
