@@ -73,9 +73,10 @@ def test_a_contraction_that_barely_overcomes_p_c_still_ends_its_void():
 
 
 @pytest.mark.parametrize("external", [False, True])
-def test_a_segments_stimulus_is_the_cycles_stimulus_in_every_phase(external):
-    """_segment_stimulus (the branch of Eq. 12 fixed for a segment) against _stimulus, in
-    each phase, before and after t_crit, with the reflex and with the external input."""
+def test_the_cycles_stimulus_is_eq12_in_every_phase(external):
+    """S(tau) in each phase, before and after t_crit, with the reflex (Eq. 12 written out:
+    0 outside an episode, the ramp 1 - 1/(1 + (tau/k_m1)^4) until t_crit, then
+    S(t_crit)/(1 + ((tau - t_crit)/k_m2)^4)) and with the external input (its value)."""
     from cmmg_fmu.physics.micturition import CONTRACTION, FILLING, RELAXATION
 
     v = get("sham").values() | {"external_stimulus": external}
@@ -83,12 +84,25 @@ def test_a_segments_stimulus_is_the_cycles_stimulus_in_every_phase(external):
         bladder_from_values(v), replace(inputs_from_values(v), stimulus=0.35),
         settings_from_values(v),
     )  # fmt: skip
+    k_m1, k_m2, S_crit = v["k_m1"], v["k_m2"], 0.93
+
+    def eq12(phase: int, tau_crit: float, tau: float) -> float:
+        if external:
+            return 0.35
+        if phase in (FILLING, LEAKING) or tau <= 0.0:
+            return 0.0
+        if tau >= tau_crit:
+            return S_crit if tau == tau_crit else S_crit / (1 + ((tau - tau_crit) / k_m2) ** 4)
+        return 1 - 1 / (1 + (tau / k_m1) ** 4)
+
     s = cycle.state
     cases = [(FILLING, math.nan), (LEAKING, math.nan), (CONTRACTION, math.nan)]
     cases += [(VOIDING, math.nan), (VOIDING, 2.5), (RELAXATION, 2.5)]
     taus = [-1.0, 0.0, 0.4, 1.0, 2.5 - 1e-12, 2.5, 2.5 + 1e-12, 3.1, 8.0, 40.0]
     for phase, tau_crit in cases:
-        s.phase, s.tau_crit, s.S_crit = phase, tau_crit, 0.93
-        segment = cycle._segment_stimulus()
+        s.phase, s.tau_crit, s.S_crit = phase, tau_crit, S_crit
         for tau in taus:
-            assert segment(tau) == cycle._stimulus(tau), (phase, tau_crit, tau)
+            expected = eq12(phase, tau_crit, tau)
+            assert cycle._stimulus(tau) == pytest.approx(expected, rel=1e-14, abs=1e-300), (
+                phase, tau_crit, tau,
+            )  # fmt: skip

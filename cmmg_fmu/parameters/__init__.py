@@ -105,16 +105,17 @@ def settings_from_values(v: Mapping[str, float]) -> CycleSettings:
     )
 
 
-def read_toml(path: str | Path, error: type[Exception], what: str) -> dict:
+def read_toml(path: str | Path, error: type[Exception], what: str, where: str = "") -> dict:
     """A TOML file as a dict; a missing, unreadable or malformed file raises ``error`` with a
-    one-line message naming the file (``what`` says what kind of file it should be). A UTF-8
-    byte-order mark (as some editors write) is allowed."""
+    one-line message naming the file (``what`` says what kind of file it should be, ``where``
+    is added to the message of a missing one). A UTF-8 byte-order mark (as some editors
+    write) is allowed."""
     path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8-sig")
         return tomllib.loads(text)
     except FileNotFoundError:
-        raise error(f"{path}: no such {what}") from None
+        raise error(f"{path}: no such {what}{where}") from None
     except IsADirectoryError:
         raise error(f"{path}: is a directory, not a {what}") from None
     except OSError as err:

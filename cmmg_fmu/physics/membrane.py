@@ -132,9 +132,12 @@ class Bladder:
 
     def pressure_function(self) -> Callable[[float, float], float]:
         """``P(lam, S)`` = ``pressure(lam, S)`` in Pa, the same arithmetic with every
-        constant bound once: the integrator's right-hand side and its events call it hundreds
-        of times a void, and the calls and lookups of the readable path were half its cost
-        (tests/test_constitutive.py checks that the two agree to the last bit)."""
+        constant bound once, for the integrator's right-hand side and its events (hundreds of
+        calls a void). It writes out again the bodies of ``neo_hookean_stress``,
+        ``ensemble_stress`` and ``g_m`` on purpose: calling them from here was 7-18 % slower
+        with all three layers recruited (the obstructed bladder's range; 19 Dec 2026).
+        tests/test_constitutive.py checks the two paths agree to the last bit on every
+        branch, so an edit to one law that is not made here fails."""
         geometry0, log = self._geometry, math.log
         k_nc, factor, folding = self.k_nc, self.k_nc_factor, self.membrane_folding
         collagen = self._collagen

@@ -24,7 +24,6 @@ floating-point resolution, which coarsens as a G&R run goes on for months).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
 
 from scipy.optimize import brentq
@@ -418,27 +417,6 @@ class Micturition(CycleBase):
             return self.inputs.stimulus
         return super()._stimulus(tau)
 
-    def _segment_stimulus(self) -> Callable[[float], float]:
-        """``_stimulus`` for the segment being built: its branch is fixed within a segment
-        (the phase, t_crit and the inputs change only at the events that end one)."""
-        s, st = self.state, self.settings
-        if st.external_stimulus:
-            S = self.inputs.stimulus
-            return lambda _tau: S
-        if s.phase in (FILLING, LEAKING):
-            return lambda _tau: 0.0
-        if math.isnan(s.tau_crit):
-            k_m1 = st.k_m1
-            return lambda tau: stimulus_ramp(tau, k_m1)
-        tau_crit, S_crit, k_m2, k_m1 = s.tau_crit, s.S_crit, st.k_m2, st.k_m1
-
-        def stimulus(tau: float) -> float:
-            if tau >= tau_crit:
-                return stimulus_decay(tau - tau_crit, S_crit, k_m2)
-            return stimulus_ramp(tau, k_m1)
-
-        return stimulus
-
     def _stimulus_rate(self, tau: float) -> float:
         s, st = self.state, self.settings
         if st.external_stimulus or s.phase in (FILLING, LEAKING):
@@ -464,14 +442,13 @@ class Micturition(CycleBase):
     def _pressure(self, tau: float, V: float) -> float:
         return self.bladder.pressure(self.bladder.stretch(V), self._stimulus(tau))
 
-    def _pressure_rate(self, tau: float, V: float, pressure=None, stimulus=None) -> float:
+    def _pressure_rate(self, tau: float, V: float, pressure=None) -> float:
         """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak.
-        ``pressure`` and ``stimulus``: a segment's ``pressure_function`` and
-        ``_segment_stimulus`` (the same values, faster)."""
+        ``pressure``: a segment's ``pressure_function`` (the same values, faster)."""
         b = self.bladder
         pressure = pressure or b.pressure
         lam = b.stretch(V)
-        S = (stimulus or self._stimulus)(tau)
+        S = self._stimulus(tau)
         h = 1e-6 * lam
         dP_dlam = (pressure(lam + h, S) - pressure(lam - h, S)) / (2.0 * h)
         dV_dt = self.inputs.Q_in - self._flow(pressure(lam, S))
@@ -554,8 +531,8 @@ class Micturition(CycleBase):
         elif s.phase == VOIDING:
             add("flow_stop", excess, -1)
             if not s.peak_found:
-                fast = (b.pressure_function(), self._segment_stimulus())
-                add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale, *fast), -1)
+                fast = b.pressure_function()
+                add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale, fast), -1)
             elif math.isnan(s.tau_crit):
                 q_crit = crit_flow(s.Q_max, self.inputs.Q_in, st.Q_crit_fraction)
                 add("q_crit", lambda tau, y: self._flow(excess(tau, y) + P_c) - q_crit, -1)
@@ -567,7 +544,8 @@ class Micturition(CycleBase):
             # upper side the next segment drains again for a fraction of a microsecond, event
             # after event (issue 13: >1e5 events under an hourly inflow, whose every fall of
             # Q_in starts such a drain).
-            target = self._leak_pressure() + 0.5 * self._drain_band()
+            p_leak = self._leak_pressure()
+            target = p_leak + 0.5 * self._drain_band(p_leak)
             add(
                 "leak_settled",
                 lambda tau, y: b.passive_pressure(b.stretch(y[0] * scale)) - target,
@@ -624,7 +602,7 @@ class Micturition(CycleBase):
         path) and its last value remembered: the events are evaluated at the end of a step,
         where its last stage evaluated the right-hand side."""
         pressure, stretch = self.bladder.pressure_function(), self.bladder.stretch
-        stimulus = self._segment_stimulus()
+        stimulus = self._stimulus
         last = [math.nan, math.nan, 0.0]  # tau, V, P
 
         def segment_pressure(tau: float, V: float) -> float:
@@ -707,18 +685,18 @@ class Micturition(CycleBase):
         """Filling below the leak pressure of Eq. 14, steady leak at it, draining above it."""
         s = self.state
         p_leak = self._leak_pressure()
-        if p > p_leak + self._drain_band():
+        if p > p_leak + self._drain_band(p_leak):
             s.phase, s.leak_steady = LEAKING, False
         elif p >= p_leak * (1.0 - LEAK_RTOL) and p > 0.0:
             s.phase, s.leak_steady = LEAKING, True
         else:
             s.phase, s.leak_steady = FILLING, False
 
-    def _drain_band(self) -> float:
-        """Pa above Eq. 14's pressure within which the leak counts as steady: LEAK_RTOL of
-        it, or LEAK_SETTLE_RTOLS integrator tolerances if that is wider (below it the band
-        stays LEAK_RTOL: a filling bladder reaches the leak pressure in closed form)."""
-        p_leak = self._leak_pressure()
+    def _drain_band(self, p_leak: float) -> float:
+        """Pa above Eq. 14's pressure ``p_leak`` within which the leak counts as steady:
+        LEAK_RTOL of it, or LEAK_SETTLE_RTOLS integrator tolerances if that is wider (below
+        it the band stays LEAK_RTOL: a filling bladder reaches the leak pressure in closed
+        form)."""
         return p_leak * max(LEAK_RTOL, LEAK_SETTLE_RTOLS * self.settings.rtol)
 
     def _external_phase(self) -> int:

@@ -170,12 +170,8 @@ class Scenario:
 
 def load(path: str | Path) -> Scenario:
     """Read and validate a scenario file."""
-    if not Path(path).exists():
-        raise ScenarioError(
-            f"{path}: no such scenario file (give a path, or the name of a shipped scenario: "
-            "cmmg scenarios lists them)"
-        )
-    return from_dict(read_toml(path, ScenarioError, "scenario file"), str(path))
+    shipped = " (give a path, or the name of a shipped scenario: cmmg scenarios lists them)"
+    return from_dict(read_toml(path, ScenarioError, "scenario file", shipped), str(path))
 
 
 def from_dict(data: dict, source: str = "<scenario>") -> Scenario:
