@@ -3,6 +3,7 @@ as a required key, the shipped variants and the paper-consistency checks, throug
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 from pathlib import Path
@@ -10,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from cmmg_fmu import scenario
-from cmmg_fmu.gr import master
+from cmmg_fmu.cosim import inprocess
+from cmmg_fmu.gr import coupling, master
 from cmmg_fmu.scenario import ScenarioError
 from cmmg_fmu.studies import gr_convergence as gc
 from cmmg_fmu.studies import sweep
@@ -23,7 +25,7 @@ def short_gf1(**changes) -> scenario.Scenario:
     """boo_gf1 with 2 sham days and 7.5 days after the obstruction: the failed contraction,
     the leaky phase and the first ~25 small voids after voiding returns (day ~6)."""
     sc = scenario.load(ROOT / "scenarios" / "boo_gf1.toml")
-    return replace(sc, sham_days=2.0, days=7.5, trace_days=[], **changes)
+    return replace(sc, **({"sham_days": 2.0, "days": 7.5, "trace_days": []} | changes))
 
 
 def test_reference_with_one_evaluation_is_the_per_void_scheme(bladder_fmu):
@@ -39,6 +41,68 @@ def test_reference_with_one_evaluation_is_the_per_void_scheme(bladder_fmu):
     for a, b in zip(v1, v2, strict=True):
         for key in KEYS:
             assert b[key] == pytest.approx(a[key], rel=1e-3), key
+
+
+def _run_counting_probes(sc, monkeypatch, keep: bool) -> tuple[str, int, int]:
+    """The run's rows and traces as JSON (NaN-safe equality), the FMU states saved (one a
+    probe) and restored (a probe not kept as the real void)."""
+    counts = {"save": 0, "restore": 0}
+
+    class Counting(inprocess.InProcessHost):
+        def save(self):
+            counts["save"] += 1
+            return super().save()
+
+        def restore(self, saved):
+            counts["restore"] += 1
+            return super().restore(saved)
+
+    monkeypatch.setattr(inprocess, "InProcessHost", Counting)
+    monkeypatch.setattr(coupling.ReferenceRun, "keep_probes", keep)
+    r = master.run(sc, None, host="in-process")
+    rows = json.dumps([r.rows, sorted(r.traces.items())])
+    return rows, counts["save"], counts["restore"]
+
+
+def _obstructed_voids(rows_json: str) -> list[dict]:
+    return [r for r in json.loads(rows_json)[0] if r["phase"] == "void" and r["tau_days"] > 0]
+
+
+def test_kept_probes_change_no_row(monkeypatch):
+    """Decision 44: a probe's void kept as the real one is the void the master would have
+    stepped to, bit for bit, and keeping saves an episode for most voids (n = 5: the last
+    probe of each)."""
+    sc = short_gf1()
+    kept, probes, restored = _run_counting_probes(sc, monkeypatch, keep=True)
+    plain, probes_plain, restored_plain = _run_counting_probes(sc, monkeypatch, keep=False)
+    assert kept == plain
+    assert probes == probes_plain == restored_plain
+    assert probes - restored >= 0.8 * len(_obstructed_voids(kept))
+
+
+@pytest.mark.parametrize("key", ["trace_days", "release_day"])
+def test_no_probe_is_kept_across_a_trace_or_an_input_change(key, monkeypatch):
+    """A trace (whose samples begin inside the void that passes the trace day) and an input
+    change (the release) that fall in the middle of a void: neither may be skipped by
+    keeping a probe run without them."""
+    rows, _, _ = _run_counting_probes(short_gf1(), monkeypatch, keep=True)
+    void = _obstructed_voids(rows)[2]
+    day = void["tau_days"] - 0.5 * void["void_duration_s"] / master.DAY
+    sc = short_gf1(**{key: [day] if key == "trace_days" else day})
+    kept, _, _ = _run_counting_probes(sc, monkeypatch, keep=True)
+    plain, _, _ = _run_counting_probes(sc, monkeypatch, keep=False)
+    assert kept == plain
+
+
+def test_one_evaluation_runs_one_episode_a_void(monkeypatch):
+    """With n = 1 every probe spans its interval's whole sub-step, so all are kept but two:
+    the failed contraction's (tau = 0) and the void cut by the run's end. The first void
+    after the leaky phase is run without a probe (the leaky phase ends by filling). So the
+    reference scheme with n = 1 costs what the per-void scheme costs, one episode a void."""
+    sc = short_gf1(coupling_evaluations=1)
+    rows, probes, restored = _run_counting_probes(sc, monkeypatch, keep=True)
+    voids = sum(r["phase"] == "void" and r["tau_days"] > 0 for r in json.loads(rows)[0])
+    assert probes - restored == voids - 1 and restored == 2
 
 
 def test_more_evaluations_move_the_voids_less_and_less(bladder_fmu):

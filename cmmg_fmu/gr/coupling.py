@@ -40,7 +40,9 @@ def run_class(coupling: str) -> type[_Run]:
 class ReferenceRun(_Run):
     """The master with drivers probed from the current state, n times per interval."""
 
-    checkpointed = (*_Run.checkpointed, "sub_step", "sub_end", "probed", "probes")
+    checkpointed = (*_Run.checkpointed, "sub_step", "sub_end", "probed", "probes", "kept")
+    #: keep a probe's void as the real one where it is that void (``_keeps``)
+    keep_probes = True
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -48,7 +50,8 @@ class ReferenceRun(_Run):
         self.sub_step = math.nan  # s, interval / n, set at the first probe after a void
         self.sub_end = math.nan  # s, where the current sub-step ends
         self.probed: list[float] | None = None  # the Drivers of the last probe
-        self.probes = 0
+        self.probes = 0  # void episodes run as probes
+        self.kept = 0  # of them, kept as the real void
 
     @property
     def drivers(self) -> Drivers | None:
@@ -64,10 +67,12 @@ class ReferenceRun(_Run):
             self.probed = None
             return super()._advance(h)
         if self.probed is None:  # a new interval, or the first void after the leaky phase
-            self._probe_now()
+            if self._probe_now():
+                return self._real_void()
         elif phase == FILLING and host.t >= self.sub_end - 1e-6:
             self._evolve(self.drivers)  # the sub-step ended during an episode
-            self._probe_now()
+            if self._probe_now():
+                return self._real_void()
         t_next = host.get(["t_next_event"])["t_next_event"]
         # t_next_event may be stale right after a G&R update (the FMU applies new values at
         # its next doStep): a step that stops short of the sub-step's end is not its end.
@@ -89,11 +94,13 @@ class ReferenceRun(_Run):
                 return
             if host.t >= self.sub_end - 1e-6:
                 self._evolve(self.drivers)
-                self._probe_now()
+                if self._probe_now():
+                    self._real_void()
 
-    def _probe_now(self) -> None:
-        """Drivers from the void the current state produces; the interval's sub-step."""
-        drivers, t_end = self._probe()
+    def _probe_now(self) -> bool:
+        """Drivers from the void the current state produces; the interval's sub-step. True if
+        the probe's void was kept as the real one (see ``_keeps``)."""
+        drivers, t_end, kept = self._probe()
         self.probed = [
             drivers.lambda_F,
             drivers.void_volume,
@@ -101,15 +108,44 @@ class ReferenceRun(_Run):
             drivers.contractile_range,
         ]
         if math.isnan(self.sub_step):
-            self.sub_step = max((t_end - self.host.t) / self.n, 1.0)
+            self.sub_step = self._first_sub_step(self.host.t, t_end)
         self.sub_end = self.host.t + self.sub_step
+        return kept
 
-    def _probe(self) -> tuple[Drivers, float]:
-        """Run the FMU on to the end of its next void (or its failure), then restore it."""
+    def _first_sub_step(self, t0: float, t_end: float) -> float:
+        """The interval's sub-step (s), from the first probe's void ending at t_end."""
+        return max((t_end - t0) / self.n, 1.0)
+
+    def _keeps(self, t0: float, t_trigger: float, t_end: float) -> bool:
+        """Whether the probe's void, run from t0, is the void the master would run next
+        (decision 44).
+
+        It is when nothing the master does between t0 and the void's end would change it:
+        the sub-step starting at t0 ends after the trigger (no G&R update before the
+        episode, none inside it), no input change or run end falls before the void's end,
+        and no trace day has come by then (a traced void is stepped finely and sampled).
+        The bladder's segments do not depend on how a host steps them, so the kept void is
+        bit for bit the one the master would have stepped to; keeping it saves one void
+        episode per void. Not with an external inflow or urethra: their coupling samples at
+        the host's steps."""
+        if not self.keep_probes or self.sc.inflow is not None or self.sc.urethra is not None:
+            return False
+        sub_step = self._first_sub_step(t0, t_end) if math.isnan(self.sub_step) else self.sub_step
+        due = self.pending_traces and (t_end - self.t_obstruct) / DAY >= self.pending_traces[0]
+        return (
+            t_trigger < t0 + sub_step - 1e-6
+            and t_end < min(t0 + self._time_to_next_change(), self.t_end) - 1e-6
+            and not due  # also while a trace runs: its day stays pending until it ends
+        )
+
+    def _probe(self) -> tuple[Drivers, float, bool]:
+        """Run the FMU on to the end of its next void (or its failure), then restore it,
+        unless the void is kept as the real one (``_keeps``)."""
         host = self.host
         self.probes += 1
         t0 = host.t
         saved = host.save() if hasattr(host, "save") else host.serialize()
+        kept = False
         try:
             count = host.get_int("cycle_count")
             t_limit = host.t + PROBE_HORIZON
@@ -124,15 +160,19 @@ class ReferenceRun(_Run):
                         Q_mean=v["last_void.Q_mean"],
                         contractile_range=v["last_void.lambda_m_F"] - v["last_void.lambda_m_V"],
                     )
-                    return drivers, v["last_void.t_end"]
+                    t_end = v["last_void.t_end"]
+                    kept = self._keeps(t0, v["last_void.t_trigger"], t_end)
+                    self.kept += kept
+                    return drivers, t_end, kept
                 if not host.get_bool("armed") or host.get_int("phase") == LEAKING:
                     break
-            return Drivers(lambda_F=host.get(["lambda"])["lambda"]), host.t
+            return Drivers(lambda_F=host.get(["lambda"])["lambda"]), host.t, False
         finally:
             if hasattr(host, "save"):
-                host.restore(saved)
+                if not kept:
+                    host.restore(saved)
                 host.free_state(saved)
-            else:
+            elif not kept:
                 host.deserialize(saved, t0)
 
     def _real_void(self) -> None:
@@ -147,5 +187,5 @@ class ReferenceRun(_Run):
         self.probed = None
         self.sub_step = math.nan
         self.chunk = DAY
-        if self.host.get_bool("armed"):
-            self._probe_now()  # the next void, from the state just updated
+        # the next interval's first probe comes at the next _advance, from the state just
+        # updated (a loop, not a recursion, when probes are kept void after void)

@@ -298,7 +298,10 @@ class _Run:
             "traces": [[day, trace] for day, trace in self.result.traces.items()],
             "master": {name: getattr(self, name) for name in self.checkpointed},
         }
-        data = json.loads(json.dumps(data))  # what a reader will see (tuples become lists)
+        # The checksum is taken on the content as it is, not on what a reader loads: the
+        # content is JSON's own types with string keys, so both encode to the same canonical
+        # text (tuples read back as lists, floats exactly), and the rows, which grow with the
+        # run, are encoded twice, not three times and decoded once. The file keeps key order.
         data["checksum"] = checkpoint_checksum(data)
         tmp = self.checkpoint.with_name(f"{self.checkpoint.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(data))
