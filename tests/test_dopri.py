@@ -80,3 +80,46 @@ def test_sham_void_metrics_match_the_cycle_on_scipy_solve_ivp(monkeypatch):
     # rounding-level differences into ~1e-10 relative ones; 1e-8 is the integrator's rtol.
     for key, value in ref.items():
         assert ours[key] == pytest.approx(value, rel=1e-8, abs=1e-18), key
+
+
+def test_segments_run_to_eq_13s_kink_without_rejected_steps(monkeypatch):
+    """Decision 45: a contraction passes no urine up to flow_start, and a void flows on Eq.
+    13's linear branch up to flow_stop, so the right-hand side is smooth up to each segment's
+    end. A sham void then has no rejected step in either (the kinked right-hand side had
+    the stages of a step past the end see the other branch: ~4 rejections in a void's last
+    segment, ~20 tries in its contraction), and the contraction's volume is V_0 + Q_in tau
+    exactly along the dense output (analytic: no flow)."""
+    v = get("sham").values()
+    tries: list[tuple[tuple, float]] = []
+    contraction: list = []
+    current = [None]  # the key of the segment being built
+    build, attempt = Micturition._ode_segment, dopri._Stepper._try
+
+    def segment(self):
+        s = self.state
+        current[0] = (s.phase, s.peak_found, math.isnan(s.tau_crit))
+        seg = build(self)
+        if s.phase == micturition.CONTRACTION:
+            contraction.append((seg, s.V0, self.inputs.Q_in))
+        return seg
+
+    def try_step(self, h):
+        y, f, error_norm = attempt(self, h)
+        tries.append((current[0], error_norm))
+        return y, f, error_norm
+
+    monkeypatch.setattr(Micturition, "_ode_segment", segment)
+    monkeypatch.setattr(dopri._Stepper, "_try", try_step)
+    cycle = Micturition(
+        bladder_from_values(v), inputs_from_values(v), settings_from_values(v), V_start=v["V_start"]
+    )
+    cycle.advance(87000.0)
+    assert cycle.state.cycle_count == 1
+    last_segment = (micturition.VOIDING, True, False)  # after the peak and Q_crit
+    for key in ((micturition.CONTRACTION, False, True), last_segment):
+        errors = [e for k, e in tries if k == key]
+        assert errors and all(e < 1.0 for e in errors), key
+    ((seg, V0, q_in),) = contraction
+    for x in (0.0, 0.3, 0.7, 1.0):
+        tau = seg.tau0 + x * (seg.tau_stop - seg.tau0)
+        assert seg.eval(tau)[0] == pytest.approx(V0 + q_in * (tau - seg.tau0), rel=1e-13)

@@ -446,13 +446,19 @@ def test_the_input_changes_come_on_their_days(tmp_path, monkeypatch):
     host), and the G&R reference is the last sham void's, frozen from tau = 0 on."""
     import cmmg_fmu.cosim.inprocess as inprocess
 
-    changes = []
+    changes, voids = [], []
 
     class Recording(inprocess.InProcessHost):
         def set(self, values):
             if "P_c" in values:
                 changes.append((self.t / DAY, values["P_c"], values["alpha"]))
             super().set(values)
+
+        def get(self, names):
+            out = super().get(names)
+            if "last_void.volume" in out:
+                voids.append((self.t / DAY, out))
+            return out
 
     monkeypatch.setattr(inprocess, "InProcessHost", Recording)
     path = tmp_path / "s.toml"
@@ -471,15 +477,15 @@ def test_the_input_changes_come_on_their_days(tmp_path, monkeypatch):
     assert [d for d, _, _ in later] == pytest.approx([2.5, 3.0, 3.5], abs=1e-6 / DAY)
     assert 0.0 < result.rows[-1]["tau_days"] <= 2.0
     sham_voids = [r for r in result.rows if r["phase"] == "void" and r["tau_days"] <= 0.0]
-    first, last = sham_voids[0], sham_voids[-1]
     assert len(sham_voids) == 2
-    assert abs(first["void_volume_ml"] / last["void_volume_ml"] - 1.0) > 1e-12  # tell apart
+    # the FMU's own values of the two sham voids, as the master read them: identical voids
+    # but for rounding (a few ulps apart), which exact comparisons still tell apart
+    first, last = (v for t, v in voids if t <= 2.5)
     ref = result.reference
-    assert ref.void_volume == pytest.approx(last["void_volume_ml"] * ML, rel=1e-14, abs=0.0)
-    assert ref.Q_mean == pytest.approx(last["Q_mean_ml_s"] * ML, rel=1e-14, abs=0.0)
-    assert ref.contractile_range == pytest.approx(
-        last["lambda_m_F"] - last["lambda_m_V"], rel=1e-14, abs=0.0
-    )
+    drivers = ("last_void.volume", "last_void.Q_mean")
+    assert all(first[k] != last[k] for k in drivers)  # else first and last look alike
+    assert (ref.void_volume, ref.Q_mean) == tuple(last[k] for k in drivers)
+    assert ref.contractile_range == last["last_void.lambda_m_F"] - last["last_void.lambda_m_V"]
 
 
 def test_an_instance_the_caller_owns_is_reset_and_reused(bladder_fmu):

@@ -555,15 +555,9 @@ class Micturition(CycleBase):
 
     def _ode_segment(self) -> _Segment:
         s, st = self.state, self.settings
-        scale, q_in, tau0, V_out0 = self.bladder.V_0, self.inputs.Q_in, s.tau0, s.V_out0
-
+        scale, tau0, V_out0 = self.bladder.V_0, s.tau0, s.V_out0
         pressure = self._segment_pressure()
-        P_c, alpha = self.inputs.P_c, self.inputs.alpha
-
-        def rhs(tau, y):
-            Q = linear_urethra_flow(pressure(tau, y[0] * scale), P_c, alpha)
-            return [(q_in - Q) / scale, Q / scale]
-
+        rhs = self._rhs(pressure, scale)
         tau_stop, event = self._horizon()
         if tau_stop <= tau0:
             V0 = s.V0
@@ -596,6 +590,31 @@ class Micturition(CycleBase):
             return max(float(y[0]) * scale, 0.0), V_out0 + float(y[1]) * scale
 
         return _Segment(tau0, tau_stop, event, evaluate)
+
+    def _rhs(self, pressure, scale: float):
+        """dy/dt of an ODE segment, y = (V, outflow since the origin) / V_0.
+
+        The flow law is the segment's branch of Eq. 13 (decision 45): none while contracting
+        (the segment ends where flow starts) and the linear branch while voiding (it ends
+        where flow stops). With the kink at P_c inside the right-hand side, the stages of a
+        step past the segment's end saw the other branch; the error estimate rejected the
+        step, and it was shrunk and tried again up to the event (about 20 tries a void)."""
+        q_in, P_c, alpha = self.inputs.Q_in, self.inputs.P_c, self.inputs.alpha
+        if self.state.phase == CONTRACTION:
+            return lambda tau, y: [q_in / scale, 0.0]
+        if self.state.phase == VOIDING:
+
+            def voiding(tau, y):
+                Q = (pressure(tau, y[0] * scale) - P_c) / alpha
+                return [(q_in - Q) / scale, Q / scale]
+
+            return voiding
+
+        def rhs(tau, y):
+            Q = linear_urethra_flow(pressure(tau, y[0] * scale), P_c, alpha)
+            return [(q_in - Q) / scale, Q / scale]
+
+        return rhs
 
     def _segment_pressure(self):
         """``_pressure`` for the segment being built, with the lookups bound once (the hot
