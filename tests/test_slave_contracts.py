@@ -199,3 +199,34 @@ def test_a_host_that_skips_setup_experiment_starts_at_zero():
     assert errors(slave) == []
     assert host.get(["V"])["V"] == pytest.approx(SHAM["V_start"] + Q_IN * 1000.0, rel=1e-12)
     host.close()
+
+
+def test_a_relaxation_is_integrated_by_the_step_that_enters_it(monkeypatch):
+    """Decision 46: a relaxation (a segment without events) is built at the flow stop but
+    integrated only when a step goes past its start (in that doStep) or its trajectory is
+    read. So a step that ends at the flow stop, and reads of the cycle's state there,
+    integrate nothing more, and an RK45 failure in the relaxation fails the doStep that
+    enters it (fmi2Error naming the phase)."""
+    from cmmg_fmu.physics import dopri
+
+    host = InProcessHost()
+    host.start({})
+    while host.get_int("cycle_count") == 0:
+        t_next = host.get(["t_next_event"])["t_next_event"]
+        host.step(max(t_next - host.t, 4.0 * math.ulp(host.t)))
+    assert host.get_int("phase") == 3  # the flow has just stopped: relaxation
+    solves = []
+
+    def failing_solve(fun, t_span, y0, rtol, atol, events=()):
+        solves.append(len(events))
+        return dopri.Result(-1, "injected failure", [], None, y0, 0)
+
+    monkeypatch.setattr(dopri, "solve", failing_solve)
+    t_next = host.get(["t_next_event"])["t_next_event"]  # read at the relaxation's start
+    assert host.get_int("phase") == 3 and host.get_int("cycle_count") == 1
+    assert solves == [] and t_next > host.t
+    with pytest.raises(FMICallException) as raised:
+        host.step(0.5)
+    assert "RK45 failed in phase 3" in str(raised.value.__cause__)
+    assert solves == [0]
+    host.close()

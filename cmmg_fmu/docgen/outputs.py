@@ -46,7 +46,7 @@ def output(command: str, checkout: Path) -> str:
     elif argv[0] == "python":
         argv = [sys.executable, *argv[1:]]
     with tempfile.TemporaryDirectory(prefix="cmmg_docs_") as tmp:
-        for name in ("scenarios", "examples"):
+        for name in ("scenarios", "examples", "benchmarks"):
             os.symlink(checkout / name, Path(tmp) / name)
         done = subprocess.run(
             argv,

@@ -20,7 +20,15 @@ from ..parameters import (
 from ..parameters import get as get_parameter_set
 from ..parameters.checks import ParameterError, check_parameters
 from ..physics.external_outlet import ExternalOutlet, OutletInputs
-from ..physics.micturition import CycleState, Inputs, InputsError, Micturition, VoidMetrics
+from ..physics.micturition import (
+    TRAJECTORY_OUTPUTS,
+    CycleState,
+    Inputs,
+    InputsError,
+    IntegrationError,
+    Micturition,
+    VoidMetrics,
+)
 from .guarded import GuardedSlave
 from .interface import VARIABLES, Variable
 from .pythonfmu_api import (
@@ -91,7 +99,10 @@ class CMMGBladder(GuardedSlave):
         self._out: dict[str, float | int | bool] = {}
         # Outputs are computed when first read after a change, not at every doStep: a host
         # stepping at 10 ms reads a few of them, if any (issue 7, doStep within 3x a no-op's).
-        self._out_current = False
+        # Those of the trajectory (P, V, ...) and those of the cycle's state (phase, counts,
+        # the last void, t_next_event) are refreshed apart: a master that reads only the
+        # latter at a flow stop leaves the relaxation unintegrated (decision 46).
+        self._out_current = {True: False, False: False}  # trajectory outputs?: current
         self._pending = True  # values set since the last _apply
         for var in VARIABLES:
             self._register(var)
@@ -103,7 +114,8 @@ class CMMGBladder(GuardedSlave):
         causality = getattr(Fmi2Causality, var.causality)
         variability = getattr(Fmi2Variability, var.variability)
         if var.causality == "output":
-            getter, setter = (lambda n=var.name: self._outputs()[n]), None
+            trajectory = var.name in TRAJECTORY_OUTPUTS
+            getter, setter = (lambda n=var.name, t=trajectory: self._outputs(t)[n]), None
         else:
             getter = lambda n=var.name: self._values[n]  # noqa: E731
             setter = lambda value, v=var: self._set(v, value)  # noqa: E731
@@ -151,7 +163,7 @@ class CMMGBladder(GuardedSlave):
         try:
             self._apply()
             self._initialized = True
-            self._out_current = False
+            self._out_current = {True: False, False: False}
         except (ParameterError, InputsError) as err:
             self._error(f"cannot initialise: {err}")
         except Exception as err:  # noqa: BLE001 - never let an exception reach pythonfmu
@@ -174,7 +186,7 @@ class CMMGBladder(GuardedSlave):
                 return True
             self._apply()
             self._cycle.advance(current_time + step_size)
-            self._out_current = False
+            self._out_current = {True: False, False: False}
         except (ParameterError, InputsError) as err:
             self._error(f"doStep at t = {current_time} s refused: {err}")
         except Exception as err:  # noqa: BLE001 - a solver failure must not kill the host
@@ -209,28 +221,36 @@ class CMMGBladder(GuardedSlave):
             t_start=getattr(self, "_start_time", 0.0),
         )
 
-    def _outputs(self) -> dict:
-        if not self._out_current:
-            self._refresh_outputs()
+    def _outputs(self, trajectory: bool) -> dict:
+        if not self._out_current[trajectory]:
+            self._refresh_outputs((trajectory,))
         return self._out
 
-    def _refresh_outputs(self) -> None:
-        self._out_current = True  # also when refused below: the error is logged once a step
+    def _refresh_outputs(self, parts: tuple[bool, ...] = (True, False)) -> None:
+        """Compute the outputs of the trajectory (True) and of the cycle's state (False)."""
+        for part in parts:  # also when refused below: the error is logged once a step
+            self._out_current[part] = True
         if self._cycle is None:
             self._out = self._initial_outputs()
             return
-        out = self._cycle.outputs()
-        state = self._cycle.state
-        out.update(
-            {name: state.last.get(key, 0) for name, key in _DISPLAY_TO_STATE.items()},
-            phase=state.phase,
-            cycle_count=state.cycle_count,
-            can_void=self._cycle.can_void(),
-            armed=state.armed,
-            t_next_event=min(self._cycle.next_event_time(), NO_EVENT),
-        )
+        out, state = {}, self._cycle.state
+        if True in parts:
+            try:
+                out.update(self._cycle.outputs())
+            except IntegrationError as err:  # a lazy segment read at a time no step entered
+                self._error(f"outputs at t = {state.t} s: {err}; kept previous")
+                return
+        if False in parts:
+            out.update(
+                {name: state.last.get(key, 0) for name, key in _DISPLAY_TO_STATE.items()},
+                phase=state.phase,
+                cycle_count=state.cycle_count,
+                can_void=self._cycle.can_void(),
+                armed=state.armed,
+                t_next_event=min(self._cycle.next_event_time(), NO_EVENT),
+            )
         if all(map(math.isfinite, out.values())):  # ints and bools are finite
-            self._out = out
+            self._out.update(out)
             return
         bad = ", ".join(k for k, v in out.items() if not math.isfinite(v))
         self._error(f"outputs not finite at t = {state.t} s: {bad}; kept previous")

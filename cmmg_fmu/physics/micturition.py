@@ -68,6 +68,13 @@ def crit_flow(Q_max: float, Q_in: float, fraction: float) -> float:
     return Q_in + fraction * (Q_max - Q_in)
 
 
+#: The keys of ``CycleBase.outputs``: what needs the trajectory at the current time.
+TRAJECTORY_OUTPUTS = (
+    "P", "Q", "V", "R", "lambda", "lambda_m", "S", "P_passive", "P_active", "V_outflow",
+    "V_inflow",
+)  # fmt: skip
+
+
 class InputsError(ValueError):
     """An input or setting the cycle cannot run with; the message names it and its value."""
 
@@ -263,13 +270,26 @@ def start_relaxation(s: CycleState, st: CycleSettings, tau: float, S: float) -> 
 
 
 class _Segment:
-    """A piece of trajectory from local time ``tau0``; ``eval(tau)`` gives (V, V_out)."""
+    """A piece of trajectory from local time ``tau0``; ``eval(tau)`` gives (V, V_out).
 
-    def __init__(self, tau0: float, tau_stop: float, event: str | None, evaluate):
+    ``integrate``, if given, makes the segment lazy (decision 46): it returns the
+    trajectory's ``evaluate`` and is called when the trajectory is first needed after its
+    origin, not when the segment is built."""
+
+    def __init__(self, tau0: float, tau_stop: float, event: str | None, evaluate, integrate=None):
         self.tau0, self.tau_stop, self.event, self._evaluate = tau0, tau_stop, event, evaluate
+        self._integrate = integrate
+
+    def settle(self) -> None:
+        """Integrate the trajectory of a lazy segment now."""
+        if self._integrate is not None:
+            self._evaluate, self._integrate = self._integrate(), None
 
     def eval(self, tau: float) -> tuple[float, float]:
-        return self._evaluate(min(max(tau, self.tau0), self.tau_stop))
+        tau = min(max(tau, self.tau0), self.tau_stop)
+        if tau > self.tau0:
+            self.settle()
+        return self._evaluate(tau)
 
 
 class CycleBase:
@@ -313,7 +333,8 @@ class CycleBase:
         return self._volumes(self.state.t - self.state.t_ref)
 
     def outputs(self) -> dict[str, float]:
-        """Observable quantities at the current time (SI units); Q is the outflow."""
+        """Observable quantities at the current time (SI units); Q is the outflow. Its keys
+        are TRAJECTORY_OUTPUTS."""
         V, V_out, V_in = self.volumes()
         b = self.bladder
         lam = b.stretch(V)
@@ -398,6 +419,16 @@ class Micturition(CycleBase):
         self._set_origin(self.state.t - self.state.t_ref)
         self.bladder, self.inputs, self.settings = new
         self._dispatch()
+
+    def advance(self, t_end: float) -> None:
+        super().advance(t_end)
+        s, seg = self.state, self._segment
+        # A lazy segment is integrated by the step that goes past its start, not by a read
+        # of the outputs after it; a step that ends at its start (a probe's, at the flow
+        # stop) leaves it unintegrated (decision 46). Compared in absolute time: the
+        # transition put s.t at exactly t_ref + tau0.
+        if seg is not None and s.t > s.t_ref + seg.tau0:
+            seg.settle()
 
     def _outflow(self, P: float) -> float:
         steady = self.state.phase == LEAKING and self.state.leak_steady
@@ -563,19 +594,31 @@ class Micturition(CycleBase):
             V0 = s.V0
             return _Segment(tau0, tau0, event, lambda tau: (V0, V_out0))
         events = self._events(pressure)
-        sol = dopri.solve(
-            rhs,
-            (tau0, tau_stop),
-            # outflow counted from the origin: its running total must not steer the step size
-            [s.V0 / scale, 0.0],
-            rtol=st.rtol,
-            atol=st.rtol * 1e-3,
-            events=events,
-        )
-        if sol.status < 0:
-            raise IntegrationError(
-                f"RK45 failed in phase {s.phase} at t = {s.t_ref + tau0} s: {sol.message}"
+        # outflow counted from the origin: its running total must not steer the step size
+        y0 = [s.V0 / scale, 0.0]
+
+        def solve():
+            sol = dopri.solve(
+                rhs, (tau0, tau_stop), y0, rtol=st.rtol, atol=st.rtol * 1e-3, events=events
             )
+            if sol.status < 0:
+                raise IntegrationError(
+                    f"RK45 failed in phase {phase} at t = {t_ref + tau0} s: {sol.message}"
+                )
+            return sol
+
+        def evaluator(dense):
+            def evaluate(tau: float) -> tuple[float, float]:
+                y = dense(tau)
+                return max(float(y[0]) * scale, 0.0), V_out0 + float(y[1]) * scale
+
+            return evaluate
+
+        phase, t_ref = s.phase, s.t_ref
+        if not events:  # a relaxation: its end is known before it is integrated
+            at_origin = evaluator(lambda tau: y0)  # what the dense output gives there
+            return _Segment(tau0, tau_stop, event, at_origin, lambda: evaluator(solve().sol))
+        sol = solve()
         if sol.status == 1:
             hits = [
                 (float(ts[0]), e.name)
@@ -583,13 +626,7 @@ class Micturition(CycleBase):
                 if len(ts)
             ]
             tau_stop, event = min(hits)
-        dense = sol.sol
-
-        def evaluate(tau: float) -> tuple[float, float]:
-            y = dense(tau)
-            return max(float(y[0]) * scale, 0.0), V_out0 + float(y[1]) * scale
-
-        return _Segment(tau0, tau_stop, event, evaluate)
+        return _Segment(tau0, tau_stop, event, evaluator(sol.sol))
 
     def _rhs(self, pressure, scale: float):
         """dy/dt of an ODE segment, y = (V, outflow since the origin) / V_0.
