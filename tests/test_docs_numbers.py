@@ -186,11 +186,12 @@ def test_shipped_time_units_and_obstruction_of_decision_20():
 
 
 def test_checkpoint_interval_quoted_in_the_quick_start():
-    (days,) = quoted(
+    days, seconds = quoted(
         "quickstart.md",
-        r"checkpoints its whole state \(the FMU's included\) every (\d+) simulated days",
+        r"checkpoints its whole state \(the FMU's included\) every (\d+) simulated days .*?"
+        r"at most once in (\d+) s of wall time",
     )
-    assert master.CHECKPOINT_DAYS == float(days)
+    assert (master.CHECKPOINT_DAYS, master.CHECKPOINT_SECONDS) == (float(days), float(seconds))
 
 
 def test_default_experiment_quoted_in_fmi_notes():

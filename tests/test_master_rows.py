@@ -506,3 +506,27 @@ def test_an_instance_the_caller_owns_is_reset_and_reused(bladder_fmu):
         host.step(60.0)  # still open
     finally:
         host.close()
+
+
+def test_checkpoints_come_every_2_days_and_5_seconds_apart(tmp_path, monkeypatch):
+    """The first checkpoint at the first 2-day mark, later ones at 2-day marks at least
+    CHECKPOINT_SECONDS of wall time apart: a 12-day sham run in-process takes well under
+    5 s, so it writes one (every 2 days it would write 6, each encoding every row)."""
+    import time
+
+    saves = []
+    save = master._Run.save_checkpoint
+
+    def spy(self):
+        saves.append((self.host.t / DAY, time.monotonic()))
+        save(self)
+
+    monkeypatch.setattr(master._Run, "save_checkpoint", spy)
+    start = time.monotonic()
+    master.run(sham(12.0), None, host="in-process", checkpoint=tmp_path / "checkpoint.json")
+    elapsed = time.monotonic() - start
+    assert saves and master.CHECKPOINT_DAYS <= saves[0][0] < master.CHECKPOINT_DAYS + 1.5
+    gaps = [b[1] - a[1] for a, b in zip(saves[:-1], saves[1:], strict=True)]
+    assert all(g >= master.CHECKPOINT_SECONDS for g in gaps), gaps
+    if elapsed < master.CHECKPOINT_SECONDS:
+        assert len(saves) == 1

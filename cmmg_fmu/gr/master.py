@@ -19,6 +19,7 @@ import hashlib
 import json
 import math
 import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -100,7 +101,8 @@ def run(
     one instance per worker.
 
     With ``checkpoint`` the run saves its whole state (FMU state included) to that JSON file
-    every ``CHECKPOINT_DAYS`` simulated days; with ``resume`` it continues from it, and the
+    every ``CHECKPOINT_DAYS`` simulated days (after the first, at most once in
+    ``CHECKPOINT_SECONDS`` of wall time); with ``resume`` it continues from it, and the
     result is identical to an uninterrupted run. ``host="in-process"`` drives the FMU's slave
     class directly, without FMI (``fmu`` is then not used): the same rows, the reference
     for the FMI overhead (benchmarks/suite.py).
@@ -154,6 +156,9 @@ _CHECKPOINTED = (
     "next_checkpoint",
 )
 CHECKPOINT_DAYS = 2.0
+#: ... and at most once in this many seconds of wall time after the first: a checkpoint holds
+#: every row so far, and at every 2 days a fast run spent a tenth of its time encoding them.
+CHECKPOINT_SECONDS = 5.0
 
 
 class CheckpointError(ValueError):
@@ -260,6 +265,7 @@ class _Run:
         self._trace: list[dict] | None = None
         self.checkpoint: Path | None = None
         self.next_checkpoint = CHECKPOINT_DAYS * DAY
+        self._saved_at: float | None = None  # time.monotonic() of the last checkpoint
 
     # ---------------------------------------------------------------------- main loop
     def go(self) -> RunResult:
@@ -273,11 +279,21 @@ class _Run:
                     f"time stopped advancing at t = {t_before!r} s (step {h!r} s); not run on"
                 )
             self.progress(self.host.t / DAY)
-            if self.checkpoint and self.host.t >= self.next_checkpoint:
+            if self.checkpoint and self.host.t >= self.next_checkpoint and self._checkpoint_due():
                 self.save_checkpoint()
         return self.result
 
     # ---------------------------------------------------------------------- checkpoints
+    def _checkpoint_due(self) -> bool:
+        """The first checkpoint at its day, later ones CHECKPOINT_SECONDS apart or more (the
+        work a kill loses is bounded in wall time; results do not depend on it, since a
+        resumed run continues exactly)."""
+        now = time.monotonic()
+        if self._saved_at is not None and now - self._saved_at < CHECKPOINT_SECONDS:
+            return False
+        self._saved_at = now
+        return True
+
     def save_checkpoint(self) -> None:
         """Write the whole run state atomically (JSON; the FMU state as base64), with a
         SHA-256 checksum of its content, through a temporary file of this process."""
