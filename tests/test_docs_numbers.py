@@ -507,3 +507,20 @@ def test_c_host_size():
     assert "is a C99 file of under 300 lines" in page("c_host.md")
     assert "An FMI 2.0 host in C99 of under 300 lines" in page("engines.md")
     assert lines < 300
+
+
+def test_episode_counts_restate_the_work_count_block():
+    """performance.md's prose on the G&R run restates benchmarks/work_counts.py's output block
+    (itself checked by test_docs_outputs): episodes = probes + voids - kept, thrown away =
+    probes - kept."""
+    voids, probes, kept = map(
+        int, quoted("performance.md", r"(\d+) voids; (\d+) probe episodes, (\d+) kept")
+    )
+    episodes, thrown = map(
+        int,
+        quoted(
+            "performance.md",
+            r"\*\*The G&R run\*\*: (\d+) void episodes in pure Python\. (\d+) of them are",
+        ),
+    )
+    assert (episodes, thrown) == (probes + voids - kept, probes - kept)
