@@ -181,3 +181,39 @@ def test_a_signalled_build_leaves_no_fmu(tmp_path):
     done = signalled(["build", "--out", out, "--model", "bladder"], signal.SIGINT, building, env)
     assert_clean_stop(done, signal.SIGINT, "build")
     assert not list(out.rglob("*.fmu"))
+
+
+AFTER_THE_WORK = """
+import os, signal, sys
+sys.argv = ["cmmg", "scenarios"]
+from cmmg_fmu.cli import main
+code = main()
+os.kill(os.getpid(), {sig})  # lands while it exits
+sys.exit(code)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_program_exits_is_ignored(sig):
+    """The work done, ``cmmg`` only exits: a signal then does not end it silently (a SIGTERM
+    there gave rc -15 and no word in benchmarks/interrupts.py, 19 Dec 2026); it exits with
+    the command's code. A caller of main(argv) gets its own handlers back."""
+    done = subprocess.run(
+        [sys.executable, "-c", AFTER_THE_WORK.format(sig=int(sig))],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=os.environ | {"PYTHONPATH": str(ROOT)},
+        cwd=ROOT,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "boo_gf1" in done.stdout and done.stderr == ""
+    before = signal.getsignal(sig)
+    assert main_in_process(["scenarios"]) == 0
+    assert signal.getsignal(sig) is before
+
+
+def main_in_process(argv: list[str]) -> int:
+    from cmmg_fmu.cli import main
+
+    return main(argv)

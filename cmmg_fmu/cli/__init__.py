@@ -83,5 +83,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cmmg {args.command}: stopped by {name}; {what}", file=sys.stderr)
         return 128 + signum
     finally:
+        # The program itself (``cmmg``, no argv given) has done its work and only exits now: a
+        # signal that lands during that exit is ignored, or it would end the process silently
+        # (rc -15, found by benchmarks/interrupts.py). A caller of main(argv) gets its own back.
         for s, handler in previous.items():
-            signal.signal(s, handler)
+            signal.signal(s, signal.SIG_IGN if argv is None else handler)

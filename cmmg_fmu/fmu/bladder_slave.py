@@ -76,6 +76,13 @@ def _cycle_inputs(v: dict) -> Inputs:
     return inputs
 
 
+#: The outputs' two parts, each computed when first read after a step: those of the
+#: trajectory (P, V, ...; TRAJECTORY_OUTPUTS) and those of the cycle's state (phase, counts,
+#: the last void, t_next_event). A master that reads only the latter at a flow stop leaves
+#: the relaxation unintegrated (decision 46).
+_OUTPUT_PARTS = ("trajectory", "state")
+
+
 class CMMGBladder(GuardedSlave):
     """CMMG bladder (Cheng et al. 2022): spherical constrained-mixture membrane with the
     micturition cycle of Section 2.4, inputs inflow/urethra/stimulus, outputs P, Q, V."""
@@ -99,10 +106,7 @@ class CMMGBladder(GuardedSlave):
         self._out: dict[str, float | int | bool] = {}
         # Outputs are computed when first read after a change, not at every doStep: a host
         # stepping at 10 ms reads a few of them, if any (issue 7, doStep within 3x a no-op's).
-        # Those of the trajectory (P, V, ...) and those of the cycle's state (phase, counts,
-        # the last void, t_next_event) are refreshed apart: a master that reads only the
-        # latter at a flow stop leaves the relaxation unintegrated (decision 46).
-        self._out_current = {True: False, False: False}  # trajectory outputs?: current
+        self._stale = set(_OUTPUT_PARTS)
         self._pending = True  # values set since the last _apply
         for var in VARIABLES:
             self._register(var)
@@ -114,8 +118,8 @@ class CMMGBladder(GuardedSlave):
         causality = getattr(Fmi2Causality, var.causality)
         variability = getattr(Fmi2Variability, var.variability)
         if var.causality == "output":
-            trajectory = var.name in TRAJECTORY_OUTPUTS
-            getter, setter = (lambda n=var.name, t=trajectory: self._outputs(t)[n]), None
+            part = "trajectory" if var.name in TRAJECTORY_OUTPUTS else "state"
+            getter, setter = (lambda n=var.name, part=part: self._outputs(part)[n]), None
         else:
             getter = lambda n=var.name: self._values[n]  # noqa: E731
             setter = lambda value, v=var: self._set(v, value)  # noqa: E731
@@ -163,7 +167,7 @@ class CMMGBladder(GuardedSlave):
         try:
             self._apply()
             self._initialized = True
-            self._out_current = {True: False, False: False}
+            self._stale = set(_OUTPUT_PARTS)
         except (ParameterError, InputsError) as err:
             self._error(f"cannot initialise: {err}")
         except Exception as err:  # noqa: BLE001 - never let an exception reach pythonfmu
@@ -186,7 +190,7 @@ class CMMGBladder(GuardedSlave):
                 return True
             self._apply()
             self._cycle.advance(current_time + step_size)
-            self._out_current = {True: False, False: False}
+            self._stale = set(_OUTPUT_PARTS)
         except (ParameterError, InputsError) as err:
             self._error(f"doStep at t = {current_time} s refused: {err}")
         except Exception as err:  # noqa: BLE001 - a solver failure must not kill the host
@@ -221,39 +225,38 @@ class CMMGBladder(GuardedSlave):
             t_start=getattr(self, "_start_time", 0.0),
         )
 
-    def _outputs(self, trajectory: bool) -> dict:
-        if not self._out_current[trajectory]:
-            self._refresh_outputs((trajectory,))
+    def _outputs(self, part: str) -> dict:
+        if part in self._stale:
+            self._refresh_outputs((part,))
         return self._out
 
-    def _refresh_outputs(self, parts: tuple[bool, ...] = (True, False)) -> None:
-        """Compute the outputs of the trajectory (True) and of the cycle's state (False)."""
-        for part in parts:  # also when refused below: the error is logged once a step
-            self._out_current[part] = True
+    def _refresh_outputs(self, parts: tuple[str, ...] = _OUTPUT_PARTS) -> None:
+        """Compute the outputs of ``parts``: the trajectory's, the cycle state's or both."""
+        self._stale.difference_update(parts)  # also if refused: the error is logged once a step
         if self._cycle is None:
             self._out = self._initial_outputs()
             return
-        out, state = {}, self._cycle.state
-        if True in parts:
+        for part in parts:
             try:
-                out.update(self._cycle.outputs())
+                out = self._cycle.outputs() if part == "trajectory" else self._state_outputs()
             except IntegrationError as err:  # a lazy segment read at a time no step entered
-                self._error(f"outputs at t = {state.t} s: {err}; kept previous")
-                return
-        if False in parts:
-            out.update(
-                {name: state.last.get(key, 0) for name, key in _DISPLAY_TO_STATE.items()},
-                phase=state.phase,
-                cycle_count=state.cycle_count,
-                can_void=self._cycle.can_void(),
-                armed=state.armed,
-                t_next_event=min(self._cycle.next_event_time(), NO_EVENT),
-            )
-        if all(map(math.isfinite, out.values())):  # ints and bools are finite
-            self._out.update(out)
-            return
-        bad = ", ".join(k for k, v in out.items() if not math.isfinite(v))
-        self._error(f"outputs not finite at t = {state.t} s: {bad}; kept previous")
+                self._error(f"outputs at t = {self._cycle.state.t} s: {err}; kept previous")
+                continue
+            if all(map(math.isfinite, out.values())):  # ints and bools are finite
+                self._out.update(out)
+                continue
+            bad = ", ".join(k for k, v in out.items() if not math.isfinite(v))
+            self._error(f"outputs not finite at t = {self._cycle.state.t} s: {bad}; kept previous")
+
+    def _state_outputs(self) -> dict:
+        state = self._cycle.state
+        return {name: state.last.get(key, 0) for name, key in _DISPLAY_TO_STATE.items()} | {
+            "phase": state.phase,
+            "cycle_count": state.cycle_count,
+            "can_void": self._cycle.can_void(),
+            "armed": state.armed,
+            "t_next_event": min(self._cycle.next_event_time(), NO_EVENT),
+        }
 
     def _initial_outputs(self) -> dict:
         """Outputs before initialisation: the start state computed without a cycle."""

@@ -596,6 +596,7 @@ class Micturition(CycleBase):
         events = self._events(pressure)
         # outflow counted from the origin: its running total must not steer the step size
         y0 = [s.V0 / scale, 0.0]
+        phase, t_ref = s.phase, s.t_ref  # a lazy segment is integrated after they change
 
         def solve():
             sol = dopri.solve(
@@ -614,7 +615,6 @@ class Micturition(CycleBase):
 
             return evaluate
 
-        phase, t_ref = s.phase, s.t_ref
         if not events:  # a relaxation: its end is known before it is integrated
             at_origin = evaluator(lambda tau: y0)  # what the dense output gives there
             return _Segment(tau0, tau_stop, event, at_origin, lambda: evaluator(solve().sol))
