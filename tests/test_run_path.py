@@ -68,9 +68,11 @@ def reference(bladder_fmu, tmp_path_factory):
     return path, out
 
 
-def test_resume_carries_the_checkpoint_over(bladder_fmu, reference, tmp_path):
+def test_resume_carries_the_checkpoint_over(bladder_fmu, reference, tmp_path, monkeypatch):
     """A checkpoint whose earlier rows were altered: the resumed run keeps them (it did not
-    re-run that part) and computes the rest as the uninterrupted run did."""
+    re-run that part) and computes the rest as the uninterrupted run did. Checkpoints every
+    2 simulated days whatever the wall time, so that the last one falls in the obstruction."""
+    monkeypatch.setattr(master, "CHECKPOINT_SECONDS", 0.0)
     path, uninterrupted = reference
     out = tmp_path / "out"
     checkpoint = tmp_path / "out.partial" / "checkpoint.json"
