@@ -21,6 +21,12 @@ ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("void_volume_ml", "void_duration_s", "P_max_Pa", "R_F_mm", "m_smc", "lambda_Rm")
 
 
+def law_of(name: str) -> dict:
+    """The growth law and obstruction of scenarios/boo_NAME.toml, as short_gf1 changes."""
+    sc = scenario.load(ROOT / "scenarios" / f"boo_{name}.toml")
+    return {"growth_law": sc.growth_law, "obstruction": sc.obstruction}
+
+
 def short_gf1(**changes) -> scenario.Scenario:
     """boo_gf1 with 2 sham days and 7.5 days after the obstruction: the failed contraction,
     the leaky phase and the first ~25 small voids after voiding returns (day ~6)."""
@@ -28,13 +34,18 @@ def short_gf1(**changes) -> scenario.Scenario:
     return replace(sc, **({"sham_days": 2.0, "days": 7.5, "trace_days": []} | changes))
 
 
-def test_reference_with_one_evaluation_is_the_per_void_scheme(bladder_fmu):
+@pytest.mark.parametrize("host", ["fmu", "in-process"])
+@pytest.mark.parametrize("law", ["gf1", "gf2", "gf3"])
+def test_reference_with_one_evaluation_is_the_per_void_scheme(bladder_fmu, host, law):
     """n = 1 probes, at the start of each interval, exactly the void that then happens: its
-    rows are the per-void scheme's (decision 31). The probes also restore the FMU state
-    exactly, or the real voids would differ. Tolerance: the voids' G&R updates come one
-    relaxation apart in the two schemes (seconds in hours: < 1e-3 relative measured 3e-4)."""
-    per_void = master.run(short_gf1(coupling="per-void"), bladder_fmu).rows
-    ref = master.run(short_gf1(coupling="reference", coupling_evaluations=1), bladder_fmu).rows
+    rows are the per-void scheme's (decision 31), for each law's driver (void volume, mean
+    flow, contractile range). The probes also restore the FMU state exactly, or the real
+    voids would differ. Tolerance: the voids' G&R updates come one relaxation apart in the
+    two schemes (seconds in hours: < 1e-3 relative measured 3e-4)."""
+    sc = short_gf1(**law_of(law))
+    fmu = bladder_fmu if host == "fmu" else None
+    per_void = master.run(replace(sc, coupling="per-void"), fmu, host=host).rows
+    ref = master.run(replace(sc, coupling_evaluations=1), fmu, host=host).rows
     v1 = [r for r in per_void if r["phase"] == "void" and r["tau_days"] > 0.0]
     v2 = [r for r in ref if r["phase"] == "void" and r["tau_days"] > 0.0]
     assert len(v1) == len(v2) > 10
@@ -57,10 +68,19 @@ def _run_counting_probes(sc, monkeypatch, keep: bool) -> tuple[str, int, int]:
             counts["restore"] += 1
             return super().restore(saved)
 
+    go = coupling.ReferenceRun.go
+
+    def counted_go(self):
+        result = go(self)
+        counts["kept"] = self.kept
+        return result
+
     monkeypatch.setattr(inprocess, "InProcessHost", Counting)
     monkeypatch.setattr(coupling.ReferenceRun, "keep_probes", keep)
+    monkeypatch.setattr(coupling.ReferenceRun, "go", counted_go)
     r = master.run(sc, None, host="in-process")
     rows = json.dumps([r.rows, sorted(r.traces.items())])
+    assert counts["kept"] == counts["save"] - counts["restore"]  # what work_counts reports
     return rows, counts["save"], counts["restore"]
 
 
@@ -92,6 +112,42 @@ def test_no_probe_is_kept_across_a_trace_or_an_input_change(key, monkeypatch):
     kept, _, _ = _run_counting_probes(sc, monkeypatch, keep=True)
     plain, _, _ = _run_counting_probes(sc, monkeypatch, keep=False)
     assert kept == plain
+
+
+def _run_at_start(sc: scenario.Scenario) -> coupling.ReferenceRun:
+    """A reference run of ``sc`` on a started in-process host (t = 0), before its first step."""
+    from cmmg_fmu.parameters import get
+
+    values = get(sc.parameters).values() | sc.overrides
+    host = inprocess.InProcessHost()
+    host.start(values)
+    run = coupling.ReferenceRun(sc, values, host, None)
+    run.sub_step = 3600.0
+    return run
+
+
+def test_keeps_a_probe_only_where_nothing_comes_between():
+    """``_keeps`` (decision 44) at its edges: a void that ends 1e-6 s or less before the next
+    input change (here the obstruction at tau = 0) or the run's end is not kept, nor one
+    whose trigger is within 1e-6 s of the sub-step's end, nor any with an external urethra
+    or inflow."""
+    sc = short_gf1()
+    run = _run_at_start(sc)
+    t_change = run.t_obstruct  # the first change, the obstruction
+    assert run._keeps(0.0, 3000.0, 3100.0)
+    edge = min(0.0 + run._time_to_next_change(), run.t_end) - 1e-6
+    assert not run._keeps(0.0, 3000.0, edge)
+    assert not run._keeps(0.0, 3000.0, t_change - 0.5e-6)
+    assert not run._keeps(0.0, 3600.0 - 0.5e-6, 3700.0)  # the trigger at the sub-step's end
+    assert not run._keeps(0.0, 3000.0, t_change + 1.0)  # the change inside the void
+    run.host.close()
+    for other in (
+        scenario.load(ROOT / "scenarios" / "boo_purr.toml"),
+        scenario.load(ROOT / "scenarios" / "sham_csv_inflow.toml"),
+    ):
+        run = _run_at_start(replace(other, trace_days=[], coupling="reference"))
+        assert not run._keeps(0.0, 3000.0, 3100.0), other.name
+        run.host.close()
 
 
 def test_one_evaluation_runs_one_episode_a_void(monkeypatch):
@@ -197,3 +253,32 @@ def test_interpolated_four_week_state_and_restoration_day():
     # 95 % of 0.8 = 0.76 is crossed at 10 + 4 (0.56 / 0.76)
     assert gc.restoration_day(rows) == pytest.approx(10.0 + 4.0 * 0.56 / 0.76)
     assert math.isnan(gc.at_day(rows, 31.0, "void_volume_ml"))
+
+
+def test_probes_through_a_coupled_host_restore_its_state(outlet_fmus, monkeypatch):
+    """With a urethra FMU the host is a CoupledHost, which has no fmi2GetFMUstate of its own:
+    the probes save and restore the coupled state serialized, and none is kept (decision
+    44). With n = 1 no G&R update comes between a probe and the void that follows, so each
+    probe's void must be that void exactly (boo_purr's PURR, to day 6.5 after the
+    obstruction: the leaky phase and the first voids after it)."""
+    sc = scenario.load(ROOT / "scenarios" / "boo_purr.toml")
+    sc = replace(sc, sham_days=2.0, days=6.5, trace_days=[], coupling="reference")
+    probed, pairs = [], []
+    probe, real_void = coupling.ReferenceRun._probe, coupling.ReferenceRun._real_void
+
+    def recorded_probe(self):
+        drivers, t_end, kept = probe(self)
+        probed.append((drivers, kept))
+        return drivers, t_end, kept
+
+    def checked_real_void(self):
+        void = self._last_void()
+        pairs.append((probed[-1], (void["volume"], void["Q_mean"], void["lambda_F"])))
+        return real_void(self)
+
+    monkeypatch.setattr(coupling.ReferenceRun, "_probe", recorded_probe)
+    monkeypatch.setattr(coupling.ReferenceRun, "_real_void", checked_real_void)
+    master.run(replace(sc, coupling_evaluations=1), outlet_fmus / "CMMGBladder.fmu")
+    assert len(pairs) >= 3 and not any(kept for _, kept in probed)
+    for (drivers, _), real in pairs:
+        assert (drivers.void_volume, drivers.Q_mean, drivers.lambda_F) == real
