@@ -126,8 +126,9 @@ class ReferenceRun(_Run):
         and no trace day has come by then (a traced void is stepped finely and sampled).
         The bladder's segments do not depend on how a host steps them, so the kept void is
         bit for bit the one the master would have stepped to; keeping it saves one void
-        episode per void. Not with an external inflow or urethra: their coupling samples at
-        the host's steps."""
+        episode per void. Not with an external inflow or urethra: that the coupled host's
+        results do not depend on how the master steps it is not shown (an inflow series is
+        sampled at the host's steps); their probes are restored, as before."""
         if not self.keep_probes or self.sc.inflow is not None or self.sc.urethra is not None:
             return False
         sub_step = self._first_sub_step(t0, t_end) if math.isnan(self.sub_step) else self.sub_step
