@@ -80,7 +80,7 @@ def _cycle_inputs(v: dict) -> Inputs:
 #: trajectory (P, V, ...; TRAJECTORY_OUTPUTS) and those of the cycle's state (phase, counts,
 #: the last void, t_next_event). A master that reads only the latter at a flow stop leaves
 #: the relaxation unintegrated (decision 46).
-_OUTPUT_PARTS = ("trajectory", "state")
+_OUTPUT_PARTS = frozenset(("trajectory", "state"))
 
 
 class CMMGBladder(GuardedSlave):
@@ -106,7 +106,7 @@ class CMMGBladder(GuardedSlave):
         self._out: dict[str, float | int | bool] = {}
         # Outputs are computed when first read after a change, not at every doStep: a host
         # stepping at 10 ms reads a few of them, if any (issue 7, doStep within 3x a no-op's).
-        self._stale = set(_OUTPUT_PARTS)
+        self._stale = _OUTPUT_PARTS
         self._pending = True  # values set since the last _apply
         for var in VARIABLES:
             self._register(var)
@@ -167,7 +167,7 @@ class CMMGBladder(GuardedSlave):
         try:
             self._apply()
             self._initialized = True
-            self._stale = set(_OUTPUT_PARTS)
+            self._stale = _OUTPUT_PARTS
         except (ParameterError, InputsError) as err:
             self._error(f"cannot initialise: {err}")
         except Exception as err:  # noqa: BLE001 - never let an exception reach pythonfmu
@@ -190,7 +190,7 @@ class CMMGBladder(GuardedSlave):
                 return True
             self._apply()
             self._cycle.advance(current_time + step_size)
-            self._stale = set(_OUTPUT_PARTS)
+            self._stale = _OUTPUT_PARTS
         except (ParameterError, InputsError) as err:
             self._error(f"doStep at t = {current_time} s refused: {err}")
         except Exception as err:  # noqa: BLE001 - a solver failure must not kill the host
@@ -227,26 +227,30 @@ class CMMGBladder(GuardedSlave):
 
     def _outputs(self, part: str) -> dict:
         if part in self._stale:
-            self._refresh_outputs((part,))
+            self._refresh(part)
         return self._out
 
-    def _refresh_outputs(self, parts: tuple[str, ...] = _OUTPUT_PARTS) -> None:
-        """Compute the outputs of ``parts``: the trajectory's, the cycle state's or both."""
-        self._stale.difference_update(parts)  # also if refused: the error is logged once a step
+    def _refresh_outputs(self) -> None:
+        """Compute every output now."""
+        self._refresh("trajectory")
+        self._refresh("state")
+
+    def _refresh(self, part: str) -> None:
+        """Compute the outputs of ``part``: the trajectory's or the cycle state's."""
+        self._stale = self._stale - {part}  # also if refused: the error is logged once a step
         if self._cycle is None:
             self._out = self._initial_outputs()
             return
-        for part in parts:
-            try:
-                out = self._cycle.outputs() if part == "trajectory" else self._state_outputs()
-            except IntegrationError as err:  # a lazy segment read at a time no step entered
-                self._error(f"outputs at t = {self._cycle.state.t} s: {err}; kept previous")
-                continue
-            if all(map(math.isfinite, out.values())):  # ints and bools are finite
-                self._out.update(out)
-                continue
-            bad = ", ".join(k for k, v in out.items() if not math.isfinite(v))
-            self._error(f"outputs not finite at t = {self._cycle.state.t} s: {bad}; kept previous")
+        try:
+            out = self._cycle.outputs() if part == "trajectory" else self._state_outputs()
+        except IntegrationError as err:  # a lazy segment read at a time no step entered
+            self._error(f"outputs at t = {self._cycle.state.t} s: {err}; kept previous")
+            return
+        if all(map(math.isfinite, out.values())):  # ints and bools are finite
+            self._out.update(out)
+            return
+        bad = ", ".join(k for k, v in out.items() if not math.isfinite(v))
+        self._error(f"outputs not finite at t = {self._cycle.state.t} s: {bad}; kept previous")
 
     def _state_outputs(self) -> dict:
         state = self._cycle.state

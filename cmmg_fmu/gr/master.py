@@ -288,16 +288,13 @@ class _Run:
         """The first checkpoint at its day, later ones CHECKPOINT_SECONDS apart or more (the
         work a kill loses is bounded in wall time; results do not depend on it, since a
         resumed run continues exactly)."""
-        now = time.monotonic()
-        if self._saved_at is not None and now - self._saved_at < CHECKPOINT_SECONDS:
-            return False
-        self._saved_at = now
-        return True
+        return self._saved_at is None or time.monotonic() - self._saved_at >= CHECKPOINT_SECONDS
 
     def save_checkpoint(self) -> None:
         """Write the whole run state atomically (JSON; the FMU state as base64), with a
         SHA-256 checksum of its content, through a temporary file of this process."""
         self.next_checkpoint = self.host.t + CHECKPOINT_DAYS * DAY
+        self._saved_at = time.monotonic()
         data = {
             "scenario": self.sc.to_dict(),
             "t": self.host.t,

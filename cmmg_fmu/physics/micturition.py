@@ -31,7 +31,7 @@ from scipy.optimize import brentq
 from . import dopri
 from .constitutive import stimulus_decay, stimulus_ramp
 from .membrane import Bladder, radius_from_volume
-from .urethra import leak_pressure, linear_urethra_flow
+from .urethra import leak_pressure, linear_urethra_flow, open_urethra_flow
 from .urodynamics import clinical_metrics
 
 FILLING, CONTRACTION, VOIDING, RELAXATION, LEAKING = range(5)
@@ -639,16 +639,10 @@ class Micturition(CycleBase):
         q_in, P_c, alpha = self.inputs.Q_in, self.inputs.P_c, self.inputs.alpha
         if self.state.phase == CONTRACTION:
             return lambda tau, y: [q_in / scale, 0.0]
-        if self.state.phase == VOIDING:
-
-            def voiding(tau, y):
-                Q = (pressure(tau, y[0] * scale) - P_c) / alpha
-                return [(q_in - Q) / scale, Q / scale]
-
-            return voiding
+        flow = open_urethra_flow if self.state.phase == VOIDING else linear_urethra_flow
 
         def rhs(tau, y):
-            Q = linear_urethra_flow(pressure(tau, y[0] * scale), P_c, alpha)
+            Q = flow(pressure(tau, y[0] * scale), P_c, alpha)
             return [(q_in - Q) / scale, Q / scale]
 
         return rhs

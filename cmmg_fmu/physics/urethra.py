@@ -10,6 +10,12 @@ def linear_urethra_flow(pressure: float, P_c: float, alpha: float) -> float:
     """
     if pressure <= P_c:
         return 0.0
+    return open_urethra_flow(pressure, P_c, alpha)
+
+
+def open_urethra_flow(pressure: float, P_c: float, alpha: float) -> float:
+    """Eq. 13's flowing branch in m3/s, (P - P_c) / alpha, on both sides of P_c: the flow law
+    of a segment that ends where the flow stops (docs/model.md, decision 45)."""
     return (pressure - P_c) / alpha
 
 
