@@ -223,6 +223,20 @@ def libcosim_ssp(ssp: str, bladder_fmu: str, h: float, t_end: float) -> dict:
     return result
 
 
+def libcosim_ssp_own_step(ssp: str, n: int) -> dict:
+    """An SSP package through CosimExecution.from_ssp_file without a step: libcosim takes it
+    from the package's DefaultExperiment annotation. n steps; the time reached, in ns."""
+    _libcosim()
+    from libcosimpy.CosimExecution import CosimExecution
+
+    execution = CosimExecution.from_ssp_file(ssp)
+    assert execution.step(n), "libcosim step failed"
+    result = {"current_time_ns": execution.status().current_time, "host_modules": host_modules()}
+    del execution
+    gc.collect()
+    return result
+
+
 def libcosim_api(bladder_fmu: str, urethra_fmu: str, h: float, t_end: float, v_start: float):
     """The bladder and a urethra connected with libcosim's API: P -> P, Q -> Q_out."""
     _libcosim()
@@ -262,6 +276,7 @@ COMMANDS = {
     ),
     "libcosim-alone": lambda f, h, t: libcosim_alone(f, float(h), float(t)),
     "libcosim-ssp": lambda s, f, h, t: libcosim_ssp(s, f, float(h), float(t)),
+    "libcosim-ssp-own-step": lambda s, n: libcosim_ssp_own_step(s, int(n)),
     "libcosim-api": lambda b, u, h, t, v: libcosim_api(b, u, float(h), float(t), float(v)),
 }
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..scenario.coupling import URETHRA_KEYS
+
 
 def _parameter_value(text: str) -> bool | int | float:
     if text in ("true", "false"):
@@ -72,7 +74,9 @@ def _export_ssp(args) -> int:
             connections,
             description="Bladder (CMMG) with its outflow computed by a urethra FMU",
             system_inputs=inputs,
+            start_time=args.start_time,
             stop_time=args.stop_time,
+            step_size=args.step_size,
         )
     except SSPExportError as err:
         print(f"cmmg export-ssp: {err}", file=sys.stderr)
@@ -109,5 +113,19 @@ def register(sub) -> None:
         action="store_true",
         help="expose the bladder's Q_in as the system input Q_in (then feed it)",
     )
-    p.add_argument("--stop-time", type=float, help="DefaultExperiment stop time in s")
+    p.add_argument(
+        "--start-time", type=float, help="DefaultExperiment start time in s (the bladder's: 0)"
+    )
+    p.add_argument(
+        "--stop-time",
+        type=float,
+        help="DefaultExperiment stop time in s (the bladder's default experiment: 180000)",
+    )
+    p.add_argument(
+        "--step-size",
+        type=float,
+        default=URETHRA_KEYS["coupling_step"][2],
+        help="fixed step in s, written as libcosim's DefaultExperiment annotation (decision 60: "
+        "the coupling step of a scenario, %(default)s, not the bladder's 2 s)",
+    )
     p.set_defaults(func=_export_ssp)

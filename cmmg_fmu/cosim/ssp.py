@@ -32,12 +32,17 @@ from .. import __version__
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+#: The Open Simulation Platform's annotation of a fixed step, which libcosim reads from
+#: ``DefaultExperiment`` (SSP 1.0 has no step size field)
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OSP_ANNOTATION = "com.opensimulationplatform"
 FMU_MIME = "application/x-fmu-sharedlibrary"
 _BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 ET.register_namespace("ssc", SSC)
 ET.register_namespace("ssd", SSD)
 ET.register_namespace("ssv", SSV)
+ET.register_namespace("osp", OSP)
 
 Value = bool | int | float
 
@@ -102,12 +107,23 @@ def bladder_urethra_system(
     return [bladder, urethra], connections
 
 
+@dataclass(frozen=True)
+class Experiment:
+    """The package's DefaultExperiment: start and stop time [s] and the fixed step [s]
+    (``None``: no step annotation)."""
+
+    start_time: float
+    stop_time: float
+    step_size: float | None = None
+
+
 @dataclass
 class _Fmu:
     """What the export needs from one FMU's modelDescription."""
 
     variables: dict  # name -> fmpy ScalarVariable
     units: dict  # name -> fmpy Unit
+    experiment: object = None  # fmpy DefaultExperiment or None
 
     @classmethod
     def read(cls, component: Component) -> _Fmu:
@@ -124,7 +140,11 @@ class _Fmu:
                 f"component {component.name}: {component.fmu} is not an FMI 2.0 co-simulation "
                 f"FMU (fmiVersion {md.fmiVersion})"
             )
-        return cls({v.name: v for v in md.modelVariables}, {u.name: u for u in md.unitDefinitions})
+        return cls(
+            {v.name: v for v in md.modelVariables},
+            {u.name: u for u in md.unitDefinitions},
+            md.defaultExperiment,
+        )
 
     def variable(self, component: str, name: str):
         if name not in self.variables:
@@ -305,7 +325,7 @@ def _ssd(
     connections: Sequence[Connection],
     fmus: dict[str, _Fmu],
     system_inputs: Mapping[str, tuple[str, str]],
-    stop_time: float | None,
+    experiment: Experiment,
 ) -> bytes:
     kinds = _connector_kinds(components, connections, fmus)
     units: dict = {}
@@ -322,10 +342,29 @@ def _ssd(
     _components(system, components, fmus, kinds, units)
     _connections(system, connections, system_inputs)
     _units_element(root, _tag(SSD, "Units"), units)
-    experiment = ET.SubElement(root, _tag(SSD, "DefaultExperiment"), startTime="0.0")
-    if stop_time is not None:
-        experiment.set("stopTime", repr(float(stop_time)))
+    _default_experiment(root, experiment)
     return _xml(root)
+
+
+def _default_experiment(root: ET.Element, experiment: Experiment) -> None:
+    """Start and stop time as SSP 1.0 attributes (OMSimulator and pyssp-standard need both),
+    the step in the Open Simulation Platform's annotation, which libcosim runs with."""
+    element = ET.SubElement(
+        root,
+        _tag(SSD, "DefaultExperiment"),
+        startTime=repr(float(experiment.start_time)),
+        stopTime=repr(float(experiment.stop_time)),
+    )
+    if experiment.step_size is None:
+        return
+    annotations = ET.SubElement(element, _tag(SSD, "Annotations"))
+    annotation = ET.SubElement(annotations, _tag(SSC, "Annotation"), type=OSP_ANNOTATION)
+    algorithm = ET.SubElement(annotation, _tag(OSP, "Algorithm"))
+    ET.SubElement(
+        algorithm,
+        _tag(OSP, "FixedStepAlgorithm"),
+        baseStepSize=repr(float(experiment.step_size)),
+    )
 
 
 def _ssv(c: Component, fmu: _Fmu) -> bytes:
@@ -360,21 +399,27 @@ def write_ssp(
     name: str = "BladderUrethra",
     description: str = "",
     system_inputs: Mapping[str, tuple[str, str]] | None = None,
+    start_time: float | None = None,
     stop_time: float | None = None,
+    step_size: float | None = None,
 ) -> Path:
     """Write the SSP package ``out``: SSD, FMUs and parameter values; returns its path.
 
     ``system_inputs`` maps an input connector of the system to the (component, input) it
-    drives. Raises SSPExportError for a missing FMU or variable, a connection whose ends are
-    not an output and an input, or a parameter value of the wrong type.
+    drives. ``start_time``, ``stop_time`` and ``step_size`` [s] go into the DefaultExperiment;
+    each one not given is the first component's FMU's default experiment value (the step
+    size is left out if that FMU has none). Raises SSPExportError for a missing FMU or
+    variable, a connection whose ends are not an output and an input, a parameter value of
+    the wrong type, or times that are no experiment.
     """
     out = Path(out)
     fmus = _check_components(components)
+    experiment = _experiment(components, fmus, start_time, stop_time, step_size)
     ssd = _ssd(
-        name, description, components, connections, fmus, dict(system_inputs or {}), stop_time
+        name, description, components, connections, fmus, dict(system_inputs or {}), experiment
     )
     ssvs = {parameters_resource(c.name): _ssv(c, fmus[c.name]) for c in components if c.parameters}
-    _check_arguments(components, fmus, stop_time)  # after the types: then the ranges
+    _check_arguments(components, fmus)  # after the types: then the ranges
     out.parent.mkdir(parents=True, exist_ok=True)
     partial = out.with_name(out.name + ".partial")
     try:
@@ -391,19 +436,52 @@ def write_ssp(
     return out
 
 
-def _check_arguments(
-    components: Sequence[Component], fmus: dict[str, _Fmu], stop_time: float | None
-) -> None:
-    """Refuse what the package would carry but no importer could run: a stop time that is
-    no finite time > 0, a Real parameter outside its FMU's min/max, and for the bladder the
-    values its own initialisation would refuse (``parameters.checks``, one code path)."""
+def _experiment(
+    components: Sequence[Component],
+    fmus: dict[str, _Fmu],
+    start_time: float | None,
+    stop_time: float | None,
+    step_size: float | None,
+) -> Experiment:
+    """The given times, the others from the first component's FMU; refuses a start that
+    is no finite time >= 0, a stop that is not after it, a step that is no time > 0."""
+    first = fmus[components[0].name].experiment if components else None
+
+    def given_or_fmu(value, attribute):
+        if value is not None or first is None or getattr(first, attribute) is None:
+            return value
+        return float(getattr(first, attribute))
+
+    start = given_or_fmu(start_time, "startTime")
+    stop = given_or_fmu(stop_time, "stopTime")
+    step = given_or_fmu(step_size, "stepSize")
+    start = 0.0 if start is None else start
+    if stop is None:
+        raise SSPExportError(
+            "no stop time: give one, or put first a component whose FMU has a default stop time"
+        )
+    if not (_is_time(start) and start >= 0.0):
+        raise SSPExportError(f"start time {start!r} must be a finite number of seconds >= 0")
+    if not (_is_time(stop) and stop > start):
+        raise SSPExportError(
+            f"stop time {stop!r} must be a finite number of seconds > the start time {start!r}"
+        )
+    if step is not None and not (_is_time(step) and step > 0.0):
+        raise SSPExportError(f"step size {step!r} must be a finite number of seconds > 0")
+    return Experiment(float(start), float(stop), None if step is None else float(step))
+
+
+def _is_time(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _check_arguments(components: Sequence[Component], fmus: dict[str, _Fmu]) -> None:
+    """Refuse what the package would carry but no importer could run: a Real parameter
+    outside its FMU's min/max, and for the bladder the values its own initialisation would
+    refuse (``parameters.checks``, one code path)."""
     from ..parameters import get as get_parameter_set
     from ..parameters.checks import ParameterError, check_parameters
 
-    if stop_time is not None and not (
-        isinstance(stop_time, int | float) and math.isfinite(stop_time) and stop_time > 0.0
-    ):
-        raise SSPExportError(f"stop time {stop_time!r} must be a finite number of seconds > 0")
     for c in components:
         for name, value in c.parameters.items():
             variable = fmus[c.name].variable(c.name, name)
