@@ -235,6 +235,56 @@ def test_every_file_of_a_run_reads_back(reference):
         assert_nontrivial_png(out / png)
 
 
+TRACE_HEADER = ["day [d]", "t [s]", "P [Pa]", "Q [m3/s]", "V [m3]", "S [1]", "phase"]
+VOIDING, LEAKING = 2, 4  # the FMU's phase codes (cmmg_fmu.fmu.interface.PHASES)
+
+
+def test_traces_csv_is_traces_json_as_one_table(reference):
+    _, out = reference
+    traces = json.loads((out / "traces.json").read_text())
+    with open(out / "traces.csv", newline="") as f:
+        header, *rows = list(csv.reader(f))
+    assert header == TRACE_HEADER
+    expected = [
+        [float(day), s["time"], s["P"], s["Q"], s["V"], s["S"], s["phase"]]
+        for day in sorted(traces, key=float)
+        for s in traces[day]
+    ]
+    assert [[float(x) for x in row] for row in rows] == expected  # bit for bit
+    for day in (-1.0, 7.0):  # each trace holds its void: flow only while voiding (or leaking)
+        trace = [r for r in expected if r[0] == day]
+        # a relaxation starts at the flow stop, where Eq. 13 leaves a flow of rounding size
+        flowing = 1e-9 * max(r[3] for r in trace)
+        assert any(r[6] == VOIDING and r[3] > flowing for r in trace)
+        assert all(r[6] in (VOIDING, LEAKING) for r in trace if r[3] > flowing)
+
+
+def test_the_docs_lines_read_traces_csv(reference):
+    """Each one-line reader of docs/quickstart.md gives the file's numbers."""
+    import fmpy.util
+    import numpy
+    import pandas
+
+    _, out = reference
+    page = (ROOT / "docs" / "quickstart.md").read_text()
+    block = page.split("<!-- traces-readers -->\n```python\n", 1)[1].split("```", 1)[0]
+    lines = [line.split("  #")[0] for line in block.splitlines()]
+    assert len(lines) == 3
+    with open(out / "traces.csv", newline="") as f:
+        rows = [[float(x) for x in row] for row in list(csv.reader(f))[1:]]
+    columns = list(zip(*rows, strict=True))
+    modules = {"pandas": pandas, "numpy": numpy, "fmpy": fmpy}
+    for line in lines:
+        code = line.replace('"results/boo_gf1/traces.csv"', repr(str(out / "traces.csv")))
+        scope: dict = {}
+        exec(code, modules, scope)
+        table = scope["traces"]
+        names = list(table.columns) if hasattr(table, "columns") else list(table.dtype.names)
+        assert len(names) == len(TRACE_HEADER), line
+        for name, column in zip(names, columns, strict=True):
+            assert list(map(float, table[name])) == list(column), (line, name)
+
+
 def assert_nontrivial_png(path: Path, min_bytes: int = 10_000) -> None:
     """A PNG file of real size whose pixels are not all one colour."""
     import matplotlib.image

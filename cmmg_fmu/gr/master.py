@@ -534,5 +534,6 @@ class _Run:
 
     def _sample(self) -> dict:
         out = self.host.get(TRACE_KEYS)
+        out["phase"] = self.host.get_int("phase")  # the FMU's phase code (interface.PHASES)
         out["time"] = self.host.t
         return out

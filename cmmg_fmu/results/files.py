@@ -1,4 +1,5 @@
-"""Result files of a G&R run: cycles.csv, summary.json, traces.json and figures, atomically."""
+"""Result files of a G&R run: cycles.csv, summary.json, traces.json, traces.csv and figures,
+atomically."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import csv
 import errno
 import fcntl
 import json
+import math
 import os
 import platform
 import shutil
@@ -17,7 +19,8 @@ from pathlib import Path
 
 from .. import __version__
 from ..cosim.host import pid_alive
-from ..gr.master import RunResult
+from ..fmu.interface import VARIABLES
+from ..gr.master import TRACE_KEYS, RunResult
 from .report import target_table, timeline
 
 
@@ -187,8 +190,8 @@ def write_failure(err: OSError, out_dir: str | Path) -> str:
 
 
 def write_results(result: RunResult, out_dir: str | Path, replace: bool = True, pool=None) -> Path:
-    """Write cycles.csv, summary.json, traces.json and the figures into ``out_dir`` (the
-    figures drawn in ``pool``, a ``figures.worker_pool``, if given)."""
+    """Write cycles.csv, summary.json, traces.json, traces.csv and the figures into
+    ``out_dir`` (the figures drawn in ``pool``, a ``figures.worker_pool``, if given)."""
     with atomic_directory(out_dir, replace) as tmp:
         write_csv(tmp / "cycles.csv", result.rows)
         obstructed = result.scenario.obstruction is not None
@@ -202,6 +205,7 @@ def write_results(result: RunResult, out_dir: str | Path, replace: bool = True, 
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2, default=str))
         traces = {str(day): trace for day, trace in result.traces.items()}
         (tmp / "traces.json").write_text(json.dumps(traces))
+        write_traces_csv(tmp / "traces.csv", result.traces)
         if result.scenario.figures:
             from .figures import run_figures
 
@@ -226,3 +230,35 @@ def write_csv(path: Path, rows: list[dict]) -> None:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
+
+
+def _trace_columns() -> dict[str, str]:
+    """traces.csv's header -> the key of a trace sample: ``day`` is the scenario's trace day
+    (days from the obstruction), ``t`` the time from that void's trigger, the outputs with
+    the FMU's own unit in brackets, and ``phase`` the FMU's phase code
+    (``fmu.interface.PHASES``: 0 filling, 1 contraction, 2 voiding, 3 relaxation, 4 leaking)."""
+    units = {v.name: v.unit for v in VARIABLES}
+    return {
+        "day [d]": "day",
+        "t [s]": "time",
+        **{f"{name} [{units[name]}]": name for name in TRACE_KEYS},
+        "phase": "phase",
+    }
+
+
+def write_traces_csv(path: Path, traces: dict[float, list[dict]]) -> None:
+    """The traced voids as one long table, a row per sample, days in order; all numbers, so
+    that pandas, numpy and fmpy.util.read_csv read it (a value a sample lacks is nan)."""
+    with path.open("w", newline="") as f:
+        writer = csv.writer(f)
+        columns = _trace_columns()
+        writer.writerow(columns)
+        for day in sorted(traces):
+            for sample in traces[day]:
+                values = sample | {"day": day}
+                writer.writerow(_literal(values.get(key, math.nan)) for key in columns.values())
+
+
+def _literal(x: float | int) -> str:
+    """The shortest text that reads back to the same number (numpy scalars included)."""
+    return str(int(x)) if isinstance(x, int) else repr(float(x))
