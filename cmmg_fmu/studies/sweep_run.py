@@ -361,20 +361,33 @@ def _execute(
                 bar.update(1)
 
 
+#: where a local cluster listens
+LOOPBACK = "127.0.0.1"
+
+
 @contextmanager
 def local_cluster(n_workers: int) -> Iterator:
     """A LocalCluster of ``n_workers`` processes with one thread each, whose workers import
     this cmmg_fmu. They are spawned with the client's sys.path, and an FMU instantiated in
     this process has put its resources directory, with a partial copy of cmmg_fmu (the model
     only), at its front; the package's own root goes first while the cluster lives (a worker
-    restarted after a crash is spawned again)."""
+    restarted after a crash is spawned again).
+
+    Scheduler, nannies, workers and the scheduler's HTTP server listen on the loopback
+    interface only: Dask runs whatever a client sends it, so a cluster reachable from the
+    network is bound deliberately (docs/sweeps.md), never by default."""
     from distributed import LocalCluster
 
     saved = list(sys.path)
     sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
     try:
         with LocalCluster(
-            n_workers=n_workers, threads_per_worker=1, processes=True, dashboard_address=None
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            host=LOOPBACK,
+            dashboard_address=None,
+            worker_dashboard_address=None,
         ) as cluster:
             yield cluster
     finally:
