@@ -197,6 +197,21 @@ class CMMGBladder(GuardedSlave):
             self._error(f"doStep at t = {current_time} s failed: {type(err).__name__}: {err}")
         return True
 
+    def next_event_time(self) -> float:
+        """t_next_event [s] with the values set since the last doStep applied, as the next
+        doStep applies them first: where an FMI 3.0 doStep with early return ends
+        (cmmg_fmu/fmu/fmi3_adapter.py). inf before initialisation, with no event pending, or
+        with values the next doStep refuses (it reports them)."""
+        if not self._initialized or self._cycle is None:
+            return math.inf
+        try:
+            self._apply()
+        except (ParameterError, InputsError):
+            return math.inf
+        self._stale = self._stale | {"state"}
+        t_event = self._outputs("state")["t_next_event"]
+        return math.inf if t_event >= NO_EVENT else t_event
+
     # ----------------------------------------------------------------- model
     def _apply(self) -> None:
         """Hand changed parameters and inputs to the cycle (after checking them)."""
