@@ -157,6 +157,49 @@ def fmpy_steps(fmu: str, h: float, t_end: float, v_start: float | None = None) -
     return {"last": out, "seconds": seconds, "host_modules": host_modules()}
 
 
+def fmpy3_steps(fmu: str, h: float, t_end: float, early_return: bool) -> dict:
+    """The FMI 3.0 bladder alone in fmpy: doStep at k h, k = 0, 1, ..., up to t_end; with
+    early return allowed each doStep starts where the last one ended. Returns the last void,
+    the number of doSteps and the time at which each void was first seen (cycle_count
+    grew)."""
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    slave = FMU3Slave(
+        guid=md.guid,
+        unzipDirectory=extract(fmu),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="bladder",
+    )
+    slave.instantiate(earlyReturnAllowed=early_return)
+    slave.enterInitializationMode(startTime=0.0)
+    slave.exitInitializationMode()
+    t, steps, seen, count, early = 0.0, 0, [], 0, []
+    while t < t_end:
+        start = t if early_return else steps * h
+        size = min(h, t_end - start)
+        _, _, returned_early, t = slave.doStep(start, size)
+        early.append(returned_early)
+        steps += 1
+        (now,) = slave.getInt32([vr["cycle_count"]])
+        if now != count:
+            seen.append(t)
+            count = now
+    names = _last_void_names(md)
+    out = dict(zip(names, slave.getFloat64([vr[n] for n in names]), strict=True))
+    out["cycle_count"] = count
+    slave.terminate()
+    slave.freeInstance()
+    return {
+        "last": out,
+        "steps": steps,
+        "seen": seen,
+        "early_returns": sum(early),
+        "host_modules": host_modules(),
+    }
+
+
 def _libcosim():
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 
@@ -274,6 +317,7 @@ COMMANDS = {
     "fmpy-steps": lambda f, h, t, v=None: fmpy_steps(
         f, float(h), float(t), None if v is None else float(v)
     ),
+    "fmpy3-steps": lambda f, h, t, e: fmpy3_steps(f, float(h), float(t), e == "early"),
     "libcosim-alone": lambda f, h, t: libcosim_alone(f, float(h), float(t)),
     "libcosim-ssp": lambda s, f, h, t: libcosim_ssp(s, f, float(h), float(t)),
     "libcosim-ssp-own-step": lambda s, n: libcosim_ssp_own_step(s, int(n)),

@@ -29,6 +29,8 @@ def model_name(text: str) -> str:
 def _build(args) -> int:
     from fmu_build import BuildError, ModelDescriptionError, build_fmu
 
+    if args.fmi == "3":
+        from fmu_build.fmi3 import build_fmu3 as build_fmu
     slaves = list(FMU_NAMES) if args.model == "all" else [args.model]
     try:
         for slave in slaves:
@@ -87,6 +89,13 @@ def register(sub) -> None:
         type=model_name,
         help=f"all (default) or one of {', '.join(FMU_NAMES)} (or as scenario files name "
         f"them: {', '.join(ALIASES)})",
+    )
+    p.add_argument(
+        "--fmi",
+        choices=("2", "3"),
+        default="2",
+        help="FMI version: 2 (default; CMMGBladder.fmu) or 3 (CMMGBladder3.fmu, the same "
+        "slave behind pythonfmu3, with early return at the bladder's events; docs/fmi.md)",
     )
     p.set_defaults(func=_build, interrupted=_nothing_built)
 

@@ -153,7 +153,12 @@ static fmi3Status worse(fmi3Status a, fmi3Status b) { return a > b ? a : b; }
     if (r == NULL || !inner_loaded) return fmi3Error;                                       \
     r->logged = fmi3OK
 
-#define END(status) return worse((status), r->logged)
+/* The call first, then what it logged (a function's arguments have no order). */
+#define END(status)                                                                         \
+    do {                                                                                    \
+        fmi3Status returned_ = (status);                                                    \
+        return worse(returned_, r->logged);                                                 \
+    } while (0)
 
 static fmi3Status set_adapter_value(Record *r, fmi3ValueReference vr, fmi3Float64 value)
 {
