@@ -59,8 +59,8 @@ def test_day_steps_with_early_return_see_every_void_at_its_end(fmi3_dir, bladder
     assert early["last"] == fmi2["last"]
     assert len(early["seen"]) == 2
     assert early["seen"][-1] == early["last"]["last_void.t_end"]
-    assert early["early_returns"] == early["steps"] - 2  # all but the steps ending the days
-    assert early["steps"] < 20
+    # all but the steps ending the days; 14 and 12 are quoted in docs/engines.md, docs/fmi.md
+    assert (early["steps"], early["early_returns"]) == (14, 12)
     # without early return the same host sees both voids only at the end of the second day
     # (the first void ends 12.8 s into it)
     late = engine_run(
@@ -71,19 +71,32 @@ def test_day_steps_with_early_return_see_every_void_at_its_end(fmi3_dir, bladder
 
 
 @pytest.fixture
-def slave3(fmi3_dir):
+def make_slave3(fmi3_dir):
+    """Instantiates the FMI 3.0 bladder (early return allowed or not); frees it after."""
     fmu = _fmu3(fmi3_dir, "bladder")
     md = read_model_description(str(fmu))
-    slave = FMU3Slave(
-        guid=md.guid,
-        unzipDirectory=extract(str(fmu)),
-        modelIdentifier=md.coSimulation.modelIdentifier,
-        instanceName="bladder",
-    )
-    slave.instantiate()
-    slave.vr = {v.name: v.valueReference for v in md.modelVariables}
-    yield slave
-    slave.freeInstance()
+    made = []
+
+    def make(early_return: bool = False) -> FMU3Slave:
+        slave = FMU3Slave(
+            guid=md.guid,
+            unzipDirectory=extract(str(fmu)),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName="bladder",
+        )
+        slave.instantiate(earlyReturnAllowed=early_return)
+        slave.vr = {v.name: v.valueReference for v in md.modelVariables}
+        made.append(slave)
+        return slave
+
+    yield make
+    for slave in made:
+        slave.freeInstance()
+
+
+@pytest.fixture
+def slave3(make_slave3) -> FMU3Slave:
+    return make_slave3()
 
 
 def _error(call, *args) -> int:
@@ -122,6 +135,20 @@ def test_the_start_time_is_honoured_as_by_the_fmi2_fmu(slave3, bladder_fmu):
     assert slave3.getFloat64([slave3.vr[n] for n in names]) == fmi2.getReal([vr2[n] for n in names])
     fmi2.terminate()
     fmi2.freeInstance()
+
+
+def test_an_early_return_ends_at_the_trigger_of_the_inflow_just_set(make_slave3):
+    """Q_in doubled before the first doStep: the day step ends at the trigger of the new
+    inflow (the cycle has just left filling), about half the sham filling time."""
+    slave3 = make_slave3(early_return=True)
+    slave3.enterInitializationMode(startTime=0.0)
+    slave3.exitInitializationMode()
+    (q_in,) = slave3.getFloat64([slave3.vr["Q_in"]])
+    (sham_trigger,) = slave3.getFloat64([slave3.vr["t_next_event"]])
+    slave3.setFloat64([slave3.vr["Q_in"]], [2.0 * q_in])
+    _, _, early, t = slave3.doStep(0.0, DAY)
+    assert early and 0.4 * sham_trigger < t < 0.6 * sham_trigger
+    assert slave3.getInt32([slave3.vr["phase"]]) == [1]  # contraction: the trigger was hit
 
 
 def _fmi2_started_at(fmu: Path, start: float) -> FMU2Slave:
