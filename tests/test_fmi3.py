@@ -4,6 +4,7 @@ pythonfmu3 alone lacks (docs/fmi.md)."""
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import subprocess
 from pathlib import Path
@@ -117,6 +118,27 @@ def test_refusals_are_fmi3_errors(slave3):
     assert _error(slave3.setFMUState, garbage) == ERROR
     # the instance lives on: a valid step still works
     assert slave3.doStep(0.0, 1.0)[3] == 1.0
+
+
+def test_state_pointers_it_did_not_make_are_refused_not_dereferenced(slave3):
+    """pythonfmu3 takes a state pointer for a Python object: the shim refuses a pointer the
+    instance did not make, or freed, instead of letting it crash the host."""
+    slave3.enterInitializationMode(startTime=0.0)
+    slave3.exitInitializationMode()
+    assert _error(slave3.setFMUState, ctypes.c_void_p(0x1234560)) == ERROR
+    state = slave3.getFMUState()
+    freed = ctypes.c_void_p(state.value)
+    slave3.freeFMUState(state)
+    assert _error(slave3.setFMUState, freed) == ERROR
+    assert _error(slave3.serializeFMUState, freed) == ERROR
+    # a state it made goes on working, serialized and back included
+    slave3.doStep(0.0, 10.0)
+    state = slave3.getFMUState()
+    (v10,) = slave3.getFloat64([slave3.vr["V"]])
+    slave3.doStep(10.0, 10.0)
+    slave3.setFMUState(slave3.deserializeFMUState(slave3.serializeFMUState(state)))
+    assert slave3.getFloat64([slave3.vr["V"]]) == [v10]
+    assert slave3.doStep(10.0, 10.0)[3] == 20.0
 
 
 def test_the_start_time_is_honoured_as_by_the_fmi2_fmu(slave3, bladder_fmu):

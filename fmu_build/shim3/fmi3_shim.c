@@ -57,6 +57,8 @@ typedef struct {
     fmi3SetBooleanTYPE *SetBoolean;
     fmi3GetFMUStateTYPE *GetFMUState;
     fmi3SetFMUStateTYPE *SetFMUState;
+    fmi3FreeFMUStateTYPE *FreeFMUState;
+    fmi3SerializedFMUStateSizeTYPE *SerializedFMUStateSize;
     fmi3SerializeFMUStateTYPE *SerializeFMUState;
     fmi3DeserializeFMUStateTYPE *DeserializeFMUState;
 } Inner;
@@ -95,6 +97,8 @@ static void load_inner(void)
     LOAD(SetBoolean);
     LOAD(GetFMUState);
     LOAD(SetFMUState);
+    LOAD(FreeFMUState);
+    LOAD(SerializedFMUStateSize);
     LOAD(SerializeFMUState);
     LOAD(DeserializeFMUState);
 #undef LOAD
@@ -109,6 +113,8 @@ typedef struct Record {
     fmi3LogMessageCallback logMessage;
     fmi3Boolean earlyReturnAllowed;
     fmi3Status logged; /* the worst status logged during the current call */
+    fmi3FMUState *states; /* the states pythonfmu3 made for this instance and not yet freed */
+    size_t nStates, capacity;
     struct Record *next;
 } Record;
 
@@ -134,6 +140,7 @@ static void forget(Record *gone)
         }
     }
     pthread_mutex_unlock(&records_lock);
+    free(gone->states);
     free(gone);
 }
 
@@ -146,6 +153,8 @@ static void shim_logger(fmi3InstanceEnvironment environment, fmi3Status status,
 }
 
 static fmi3Status worse(fmi3Status a, fmi3Status b) { return a > b ? a : b; }
+
+static fmi3Status free_state(Record *r, fmi3FMUState *state);
 
 /* A call on an instance the shim does not know (freed, or never ours) is an error. */
 #define BEGIN(instance)                                                                     \
@@ -211,6 +220,7 @@ FMI3_Export void fmi3FreeInstance(fmi3Instance instance)
 {
     Record *r = find(instance);
     if (r == NULL) return;
+    while (r->nStates > 0) free_state(r, &r->states[r->nStates - 1]);
     inner.FreeInstance(instance);
     forget(r);
 }
@@ -298,26 +308,94 @@ FORWARD_VALUES(SetInt32, fmi3Int32, const)
 FORWARD_VALUES(GetBoolean, fmi3Boolean, )
 FORWARD_VALUES(SetBoolean, fmi3Boolean, const)
 
+/* ---- FMU states: only pointers pythonfmu3 made are handed back to it --------------------- */
+
+/* pythonfmu3 takes a state pointer for a Python object and dereferences it: a pointer it
+ * never made (or freed) would crash the host, so the shim refuses those. */
+
+static size_t state_index(const Record *r, fmi3FMUState state)
+{
+    size_t i = 0;
+    while (i < r->nStates && r->states[i] != state) i++;
+    return i;
+}
+
+static int known_state(Record *r, fmi3FMUState state, const char *function)
+{
+    if (state != NULL && state_index(r, state) < r->nStates) return 1;
+    char message[160];
+    snprintf(message, sizeof message, "%s refused: %s", function,
+             state == NULL ? "the state is NULL" : "the state is not one this instance made");
+    shim_logger(r, fmi3Error, "logStatusError", message);
+    return 0;
+}
+
+static fmi3Status keep_state(Record *r, fmi3FMUState state)
+{
+    if (r->nStates == r->capacity) {
+        size_t capacity = r->capacity ? 2 * r->capacity : 8;
+        fmi3FMUState *grown = realloc(r->states, capacity * sizeof *grown);
+        if (grown == NULL) return fmi3Error;
+        r->states = grown;
+        r->capacity = capacity;
+    }
+    r->states[r->nStates++] = state;
+    return fmi3OK;
+}
+
+static fmi3Status free_state(Record *r, fmi3FMUState *state)
+{
+    size_t i = state_index(r, *state);
+    fmi3Status status = inner.FreeFMUState(r->instance, state);
+    r->states[i] = r->states[--r->nStates];
+    *state = NULL;
+    return status;
+}
+
 FMI3_Export fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state)
 {
     BEGIN(instance);
-    END(inner.GetFMUState(instance, state));
+    if (state == NULL) {
+        shim_logger(r, fmi3Error, "logStatusError", "fmi3GetFMUState refused: FMUState is NULL");
+        END(fmi3Error);
+    }
+    fmi3Status status = fmi3OK;
+    /* pythonfmu3 makes a new state every time: the one to overwrite is freed first */
+    if (*state != NULL && state_index(r, *state) < r->nStates) status = free_state(r, state);
+    *state = NULL;
+    status = worse(status, inner.GetFMUState(instance, state));
+    if (*state != NULL) status = worse(status, keep_state(r, *state));
+    END(status);
 }
 
 FMI3_Export fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state)
 {
     BEGIN(instance);
-    if (state == NULL) {
-        shim_logger(r, fmi3Error, "logStatusError", "fmi3SetFMUState refused: the state is NULL");
-        END(fmi3Error);
-    }
+    if (!known_state(r, state, "fmi3SetFMUState")) END(fmi3Error);
     END(inner.SetFMUState(instance, state));
+}
+
+FMI3_Export fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state)
+{
+    BEGIN(instance);
+    if (state == NULL || *state == NULL) END(fmi3OK); /* nothing to free */
+    if (!known_state(r, *state, "fmi3FreeFMUState")) END(fmi3Error);
+    END(free_state(r, state));
+}
+
+FMI3_Export fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state,
+                                                  size_t *size)
+{
+    BEGIN(instance);
+    if (!known_state(r, state, "fmi3SerializedFMUStateSize")) END(fmi3Error);
+    END(inner.SerializedFMUStateSize(instance, state, size));
 }
 
 FMI3_Export fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state,
                                              fmi3Byte serializedState[], size_t size)
 {
     BEGIN(instance);
+    if (!known_state(r, state, "fmi3SerializeFMUState")) END(fmi3Error);
     END(inner.SerializeFMUState(instance, state, serializedState, size));
 }
 
@@ -326,5 +404,13 @@ FMI3_Export fmi3Status fmi3DeserializeFMUState(fmi3Instance instance,
                                                fmi3FMUState *state)
 {
     BEGIN(instance);
-    END(inner.DeserializeFMUState(instance, serializedState, size, state));
+    if (state == NULL) {
+        shim_logger(r, fmi3Error, "logStatusError",
+                    "fmi3DeserializeFMUState refused: FMUState is NULL");
+        END(fmi3Error);
+    }
+    *state = NULL;
+    fmi3Status status = inner.DeserializeFMUState(instance, serializedState, size, state);
+    if (*state != NULL) status = worse(status, keep_state(r, *state));
+    END(status);
 }
