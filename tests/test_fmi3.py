@@ -7,6 +7,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -252,3 +253,27 @@ def test_fmutool_finds_no_semantic_error(fmi3_dir, slave, tmp_path):
     assert proc.returncode == 0, output
     assert "This FMU seems to be compliant with FMI-3.0." in output
     assert "No semantic error against the FMI-3 standard." in output
+
+
+def test_two_fmus_each_run_their_own_pythonfmu3_binary(fmi3_dir, make_slave3):
+    """pythonfmu3's binary ships under a soname unique to each build: two of our FMUs in one
+    process are two loaded libraries, not one shared by soname."""
+    make_slave3()
+    fmu = _fmu3(fmi3_dir, "linear_urethra")
+    md = read_model_description(str(fmu))
+    urethra = FMU3Slave(
+        guid=md.guid,
+        unzipDirectory=extract(str(fmu)),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="urethra",
+    )
+    urethra.instantiate()
+    wanted = {Path(n).name for f in (_fmu3(fmi3_dir, "bladder"), fmu) for n in _inner(f)}
+    loaded = {Path(line.split()[-1]).name for line in Path("/proc/self/maps").open()}
+    urethra.freeInstance()
+    assert len(wanted) == 2 and wanted <= loaded
+
+
+def _inner(fmu: Path) -> list[str]:
+    with zipfile.ZipFile(fmu) as z:
+        return [n for n in z.namelist() if n.startswith("binaries/x86_64-linux/p3")]
