@@ -22,6 +22,7 @@ modelIdentifier stays ``CMMGBladder``).
 
 from __future__ import annotations
 
+import importlib
 import os
 import shutil
 import subprocess
@@ -122,7 +123,7 @@ def build_fmu3(out_dir: Path | str, slave: str = "bladder") -> Path:
                 FmuBuilder.build_FMU(entry, dest=work / "raw", project_files=[stage / package])
             )
             variables = _interface_table(f"{package}.fmu.{slave}_slave", f"{slave}_slave.py")
-            inner_class = getattr(__import__(f"{package}.fmu.{slave}_slave", fromlist=[cls]), cls)
+            inner_class = getattr(importlib.import_module(f"{package}.fmu.{slave}_slave"), cls)
             early = hasattr(inner_class, "next_event_time")
         final = out_dir / fmu3_name(slave)
         fd, partial = tempfile.mkstemp(prefix=f".{final.name}.", suffix=".partial", dir=out_dir)
@@ -271,6 +272,7 @@ def rewrite_model_description3(
     elements = list(source.find("ModelVariables"))
     if elements[0].get("name") != "time" or len(elements) != len(variables) + 1:
         raise ModelDescriptionError("pythonfmu3's variables are not time and the table's")
+    elements[0].set("unit", "s")
     for position, (var, element) in enumerate(zip(variables, elements[1:], strict=True), 1):
         if element.get("name") != var.name or element.get("valueReference") != str(position):
             problems.append(f"{var.name}: pythonfmu3 wrote {element.get('name')} at {position}")
@@ -282,7 +284,7 @@ def rewrite_model_description3(
     flags = {"modelIdentifier": source.find("CoSimulation").get("modelIdentifier")}
     flags |= CO_SIMULATION_FLAGS | {"mightReturnEarlyFromDoStep": str(early).lower()}
     ET.SubElement(root, "CoSimulation", flags)
-    used = list(dict.fromkeys(v.unit for v in variables if v.type == "Real"))
+    used = list(dict.fromkeys(["s"] + [v.unit for v in variables if v.type == "Real"]))
     root.append(_unit_definitions(used, UNITS, problems))
     for tag in ("LogCategories", "DefaultExperiment", "ModelVariables"):
         element = source.find(tag)

@@ -269,7 +269,9 @@ def test_two_fmus_each_run_their_own_pythonfmu3_binary(fmi3_dir, make_slave3):
     )
     urethra.instantiate()
     wanted = {Path(n).name for f in (_fmu3(fmi3_dir, "bladder"), fmu) for n in _inner(f)}
-    loaded = {Path(line.split()[-1]).name for line in Path("/proc/self/maps").open()}
+    # a library whose unzip directory is gone (an earlier simulate_fmu) ends in " (deleted)"
+    maps = [line.split(maxsplit=5) for line in Path("/proc/self/maps").open()]
+    loaded = {Path(m[5].removesuffix(" (deleted)\n").strip()).name for m in maps if len(m) > 5}
     urethra.freeInstance()
     assert len(wanted) == 2 and wanted <= loaded
 

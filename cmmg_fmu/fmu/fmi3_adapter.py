@@ -71,6 +71,7 @@ class Fmi3Adapter(Fmi3Slave):
         self.time = 0.0
         self._step_end = 0.0
         self._early_return = False
+        self._logged = 0  # the worst status the inner slave logged in the current call
         self.register_variable(
             pythonfmu3.Float64(
                 "time",
@@ -100,9 +101,11 @@ class Fmi3Adapter(Fmi3Slave):
         )
 
     def _inner_log(self, msg, status=Fmi2Status.ok, category=None, debug=False) -> None:
+        self._logged = max(self._logged, int(status))
         self.log(msg, Fmi3Status(int(status)), category, debug)
 
     def _error(self, message: str) -> None:
+        self._logged = max(self._logged, int(Fmi3Status.error))
         self.log(message, Fmi3Status.error)
 
     # ----------------------------------------------------------------- life cycle
@@ -121,14 +124,17 @@ class Fmi3Adapter(Fmi3Slave):
             event = self._next_event()
             if current_time < event < end:
                 step_size = event - current_time
+        self._logged = 0
         self._call(self.inner.do_step, current_time, step_size)
-        self.time = self._step_end = current_time + step_size
+        if self._logged < Fmi3Status.error:  # a refused step leaves the time where it was
+            self.time = self._step_end = current_time + step_size
         return True
 
     def _next_event(self) -> float:
         """The inner slave's next event time, inf if it has none or cannot say."""
         method = getattr(self.inner, "next_event_time", None)
-        return math.inf if method is None else self._call(method) or math.inf
+        event = None if method is None else self._call(method)
+        return math.inf if event is None else event
 
     def _call(self, method, *args):
         try:
@@ -187,12 +193,15 @@ class Fmi3Adapter(Fmi3Slave):
         return {"inner": self.inner._get_fmu_state(), "time": self.time}
 
     def _set_fmu_state(self, state) -> None:
-        if not (isinstance(state, dict) and set(state) == {"inner", "time"}):
+        valid = isinstance(state, dict) and set(state) == {"inner", "time"}
+        if not (valid and isinstance(state["time"], float) and math.isfinite(state["time"])):
             why = state.get("invalid") if isinstance(state, dict) else None
             self._error(f"setFMUState refused: {why or 'not a state of this FMU'}")
             return
+        self._logged = 0
         self.inner._set_fmu_state(state["inner"])
-        self.time = self._step_end = state["time"]
+        if self._logged < Fmi3Status.error:
+            self.time = self._step_end = state["time"]
 
     @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict:
