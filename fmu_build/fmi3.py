@@ -147,6 +147,11 @@ def _vendor_pythonfmu(target: Path) -> None:
             shutil.copy2(source, target / source.name)
 
 
+def instantiation_token(token: str) -> str:
+    """The modelDescription's instantiationToken, which the shim requires at instantiation."""
+    return "{" + str(uuid.UUID(token)) + "}"
+
+
 def inner_soname(token: str) -> str:
     """pythonfmu3's binary inside the FMU: a soname unique to the build, no longer than the
     one it is patched over."""
@@ -166,7 +171,7 @@ def _patched_inner(soname: str) -> bytes:
     return data.replace(old, new)
 
 
-def _compile_shim(compiler: str, soname: str, work: Path, out: Path) -> None:
+def _compile_shim(compiler: str, soname: str, token: str, work: Path, out: Path) -> None:
     command = [
         compiler,
         "-std=c99",
@@ -179,6 +184,7 @@ def _compile_shim(compiler: str, soname: str, work: Path, out: Path) -> None:
         "-Wextra",
         f"-I{FMI3_HEADERS}",
         f'-DSHIM_INNER_SONAME="{soname}"',
+        f'-DSHIM_TOKEN="{instantiation_token(token)}"',
         "-o",
         str(out),
         str(SHIM_SOURCE),
@@ -224,7 +230,7 @@ def _post_process(
         if not identifier.isidentifier():
             raise BuildError(f"unexpected modelIdentifier {identifier!r}")
         shim = work / f"{identifier}.so"
-        _compile_shim(compiler, soname, work, shim)
+        _compile_shim(compiler, soname, token, work, shim)
         description = rewrite_model_description3(root, variables, token, early)
         with zipfile.ZipFile(target, "w", compression=zipfile.ZIP_DEFLATED) as out:
             out.writestr("modelDescription.xml", description)
@@ -279,7 +285,7 @@ def rewrite_model_description3(
         _attributes(var, element, problems)
 
     root = ET.Element("fmiModelDescription", dict(source.attrib))
-    root.set("instantiationToken", "{" + token + "}")
+    root.set("instantiationToken", instantiation_token(token))
     root.set("generationTool", f"{source.get('generationTool')} + cmmg-fmu fmu_build.fmi3")
     flags = {"modelIdentifier": source.find("CoSimulation").get("modelIdentifier")}
     flags |= CO_SIMULATION_FLAGS | {"mightReturnEarlyFromDoStep": str(early).lower()}

@@ -121,6 +121,19 @@ def test_refusals_are_fmi3_errors(slave3):
     assert slave3.doStep(0.0, 1.0)[3] == 1.0
 
 
+def test_another_fmus_instantiation_token_is_refused(fmi3_dir):
+    fmu = _fmu3(fmi3_dir, "bladder")
+    md = read_model_description(str(fmu))
+    slave = FMU3Slave(
+        guid="{00000000-0000-0000-0000-000000000000}",
+        unzipDirectory=extract(str(fmu)),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="bladder",
+    )
+    with pytest.raises(Exception, match="nstantiate"):
+        slave.instantiate()
+
+
 def test_state_pointers_it_did_not_make_are_refused_not_dereferenced(slave3):
     """pythonfmu3 takes a state pointer for a Python object: the shim refuses a pointer the
     instance did not make, or freed, instead of letting it crash the host."""

@@ -12,6 +12,7 @@
  *   - it hands pythonfmu3 its own logger, remembers the worst status logged during a call
  *     and returns max(pythonfmu3's status, logged status): a refusal logged at error is
  *     fmi3Error for the host;
+ *   - it refuses an instantiationToken other than the FMU's (SHIM_TOKEN);
  *   - it passes startTime and earlyReturnAllowed to the Python adapter
  *     (cmmg_fmu/fmu/fmi3_adapter.py) through value references outside the modelDescription,
  *     and reads back where a doStep ended, which it returns as lastSuccessfulTime with
@@ -32,6 +33,9 @@
 
 #ifndef SHIM_INNER_SONAME
 #error "SHIM_INNER_SONAME (soname of the wrapped pythonfmu3 library) must be defined"
+#endif
+#ifndef SHIM_TOKEN
+#error "SHIM_TOKEN (the modelDescription's instantiationToken) must be defined"
 #endif
 
 /* The adapter's value references (cmmg_fmu/fmu/fmi3_adapter.py: START_TIME, ...). */
@@ -184,6 +188,14 @@ FMI3_Export fmi3Instance fmi3InstantiateCoSimulation(
     fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
 {
     pthread_once(&inner_once, load_inner);
+    if (instantiationToken == NULL || strcmp(instantiationToken, SHIM_TOKEN) != 0) {
+        /* pythonfmu3 does not check it: an FMU unpacked over another's would run its code */
+        if (logMessage != NULL)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                       "fmi3InstantiateCoSimulation refused: the instantiationToken is not "
+                       "this FMU's " SHIM_TOKEN);
+        return NULL;
+    }
     if (!inner_loaded) {
         if (logMessage != NULL)
             logMessage(instanceEnvironment, fmi3Fatal, "logStatusFatal",
