@@ -107,17 +107,31 @@ def _error(call, *args) -> int:
     return caught.value.status
 
 
-def test_refusals_are_fmi3_errors(slave3):
+def test_refusals_are_fmi3_errors_and_the_error_state_holds(slave3):
+    """Each refusal is fmi3Error. Then, as the FMI 2.0 shim does, only inquiries, states and
+    fmi3Reset are allowed: a doStep is refused until a state is restored or the FMU reset."""
     slave3.enterInitializationMode(startTime=0.0)
     slave3.exitInitializationMode()
-    assert _error(slave3.setFloat64, [slave3.vr["alpha"]], [0.0]) == ERROR
-    assert _error(slave3.setFloat64, [slave3.vr["V_start"]], [float("nan")]) == ERROR
-    assert _error(slave3.setFloat64, [9999], [1.0]) == ERROR  # no such variable
-    assert _error(slave3.doStep, 500.0, 1.0) == ERROR  # does not continue from t = 0
-    assert _error(slave3.doStep, 0.0, -1.0) == ERROR
-    garbage = slave3.deserializeFMUState(b"not a state")
-    assert _error(slave3.setFMUState, garbage) == ERROR
-    # the instance lives on: a valid step still works
+    good = slave3.getFMUState()
+    vr = slave3.vr
+    refusals = [
+        (slave3.setFloat64, [vr["alpha"]], [0.0]),
+        (slave3.setFloat64, [vr["V_start"]], [float("nan")]),
+        (slave3.setFloat64, [9999], [1.0]),  # no such variable
+        (slave3.doStep, 500.0, 1.0),  # does not continue from t = 0
+        (slave3.doStep, 0.0, -1.0),
+        (slave3.setFMUState, slave3.deserializeFMUState(b"not a state")),
+    ]
+    for call, *args in refusals:
+        assert _error(call, *args) == ERROR, call.__name__
+        assert slave3.getFloat64([vr["V"]])[0] > 0.0  # an inquiry still answers
+        assert _error(slave3.doStep, 0.0, 1.0) == ERROR  # the error state
+        slave3.setFMUState(good)  # ends it
+    assert slave3.doStep(0.0, 1.0)[3] == 1.0
+    assert _error(slave3.doStep, 7.0, 1.0) == ERROR
+    slave3.reset()  # ends it too
+    slave3.enterInitializationMode(startTime=0.0)
+    slave3.exitInitializationMode()
     assert slave3.doStep(0.0, 1.0)[3] == 1.0
 
 
@@ -139,12 +153,15 @@ def test_state_pointers_it_did_not_make_are_refused_not_dereferenced(slave3):
     instance did not make, or freed, instead of letting it crash the host."""
     slave3.enterInitializationMode(startTime=0.0)
     slave3.exitInitializationMode()
+    good = slave3.getFMUState()
     assert _error(slave3.setFMUState, ctypes.c_void_p(0x1234560)) == ERROR
     state = slave3.getFMUState()
     freed = ctypes.c_void_p(state.value)
     slave3.freeFMUState(state)
     assert _error(slave3.setFMUState, freed) == ERROR
+    slave3.setFMUState(good)  # ends the error state
     assert _error(slave3.serializeFMUState, freed) == ERROR
+    slave3.setFMUState(good)
     # a state it made goes on working, serialized and back included
     slave3.doStep(0.0, 10.0)
     state = slave3.getFMUState()

@@ -117,6 +117,8 @@ typedef struct Record {
     fmi3LogMessageCallback logMessage;
     fmi3Boolean earlyReturnAllowed;
     fmi3Status logged; /* the worst status logged during the current call */
+    int errorState; /* an fmi3Error since the last reset or restored state */
+    int broken; /* an fmi3Fatal: pythonfmu3's instance is unusable */
     fmi3FMUState *states; /* the states pythonfmu3 made for this instance and not yet freed */
     size_t nStates, capacity;
     struct Record *next;
@@ -160,17 +162,50 @@ static fmi3Status worse(fmi3Status a, fmi3Status b) { return a > b ? a : b; }
 
 static fmi3Status free_state(Record *r, fmi3FMUState *state);
 
+enum { REFUSED_IN_ERROR_STATE = 0, ALLOWED_IN_ERROR_STATE = 1 };
+
+/* Nonzero if the call may go to pythonfmu3; logs why not otherwise. After an fmi3Error
+ * only inquiries, FMU states and fmi3Reset are allowed (as the FMI 2.0 shim does); after
+ * fmi3Fatal (an exception in the Python slave) nothing is. */
+static int enter(Record *r, const char *function, int allowedInErrorState)
+{
+    const char *why = NULL;
+    if (r->broken)
+        why = "an earlier call ended with fmi3Fatal; only fmi3FreeInstance is possible";
+    else if (r->errorState && !allowedInErrorState)
+        why = "the instance is in the error state after an earlier fmi3Error; call fmi3Reset "
+              "or restore a state with fmi3SetFMUState";
+    if (why == NULL) {
+        r->logged = fmi3OK;
+        return 1;
+    }
+    char message[256];
+    snprintf(message, sizeof message, "%s refused: %s", function, why);
+    if (r->logMessage != NULL)
+        r->logMessage(r->environment, fmi3Error, "logStatusError", message);
+    return 0;
+}
+
+/* What the host gets: pythonfmu3's status or the worst logged, and the error state kept. */
+static fmi3Status leave(Record *r, fmi3Status returned)
+{
+    if (returned == fmi3Fatal) r->broken = 1;
+    fmi3Status status = worse(returned, r->logged);
+    if (status >= fmi3Error) r->errorState = 1;
+    return status;
+}
+
 /* A call on an instance the shim does not know (freed, or never ours) is an error. */
-#define BEGIN(instance)                                                                     \
+#define BEGIN(instance, allowed)                                                            \
     Record *r = find(instance);                                                             \
     if (r == NULL || !inner_loaded) return fmi3Error;                                       \
-    r->logged = fmi3OK
+    if (!enter(r, __func__, (allowed))) return fmi3Error
 
 /* The call first, then what it logged (a function's arguments have no order). */
 #define END(status)                                                                         \
     do {                                                                                    \
         fmi3Status returned_ = (status);                                                    \
-        return worse(returned_, r->logged);                                                 \
+        return leave(r, returned_);                                                         \
     } while (0)
 
 static fmi3Status set_adapter_value(Record *r, fmi3ValueReference vr, fmi3Float64 value)
@@ -243,7 +278,7 @@ FMI3_Export fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
                                                    fmi3Boolean stopTimeDefined,
                                                    fmi3Float64 stopTime)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     fmi3Status status = set_adapter_value(r, VR_START_TIME, startTime);
     if (status <= fmi3Warning)
         status = worse(status, inner.EnterInitializationMode(instance, toleranceDefined,
@@ -254,24 +289,25 @@ FMI3_Export fmi3Status fmi3EnterInitializationMode(fmi3Instance instance,
 
 FMI3_Export fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     END(inner.ExitInitializationMode(instance));
 }
 
 FMI3_Export fmi3Status fmi3Terminate(fmi3Instance instance)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     END(inner.Terminate(instance));
 }
 
 FMI3_Export fmi3Status fmi3Reset(fmi3Instance instance)
 {
-    BEGIN(instance);
+    BEGIN(instance, ALLOWED_IN_ERROR_STATE);
     fmi3Status status = inner.Reset(instance);
     /* pythonfmu3 creates a new Python slave at a reset: tell it again */
     if (status <= fmi3Warning)
         status = worse(status, set_adapter_value(r, VR_EARLY_RETURN,
                                                  r->earlyReturnAllowed ? 1.0 : 0.0));
+    if (worse(status, r->logged) <= fmi3Warning) r->errorState = 0;
     END(status);
 }
 
@@ -283,7 +319,7 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance,
                                   fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
                                   fmi3Float64 *lastSuccessfulTime)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     fmi3Boolean handling = fmi3False, terminate = fmi3False, early = fmi3False;
     fmi3Float64 last = currentCommunicationPoint;
     fmi3Status status = inner.DoStep(instance, currentCommunicationPoint,
@@ -303,22 +339,22 @@ FMI3_Export fmi3Status fmi3DoStep(fmi3Instance instance,
     END(status);
 }
 
-#define FORWARD_VALUES(Kind, Type, Const)                                                       \
+#define FORWARD_VALUES(Kind, Type, Const, Allowed)                                              \
     FMI3_Export fmi3Status fmi3##Kind(fmi3Instance instance,                                  \
                                       const fmi3ValueReference valueReferences[],             \
                                       size_t nValueReferences, Const Type values[],           \
                                       size_t nValues)                                         \
     {                                                                                         \
-        BEGIN(instance);                                                                      \
+        BEGIN(instance, Allowed);                                                             \
         END(inner.Kind(instance, valueReferences, nValueReferences, values, nValues));       \
     }
 
-FORWARD_VALUES(GetFloat64, fmi3Float64, )
-FORWARD_VALUES(SetFloat64, fmi3Float64, const)
-FORWARD_VALUES(GetInt32, fmi3Int32, )
-FORWARD_VALUES(SetInt32, fmi3Int32, const)
-FORWARD_VALUES(GetBoolean, fmi3Boolean, )
-FORWARD_VALUES(SetBoolean, fmi3Boolean, const)
+FORWARD_VALUES(GetFloat64, fmi3Float64, , ALLOWED_IN_ERROR_STATE)
+FORWARD_VALUES(SetFloat64, fmi3Float64, const, REFUSED_IN_ERROR_STATE)
+FORWARD_VALUES(GetInt32, fmi3Int32, , ALLOWED_IN_ERROR_STATE)
+FORWARD_VALUES(SetInt32, fmi3Int32, const, REFUSED_IN_ERROR_STATE)
+FORWARD_VALUES(GetBoolean, fmi3Boolean, , ALLOWED_IN_ERROR_STATE)
+FORWARD_VALUES(SetBoolean, fmi3Boolean, const, REFUSED_IN_ERROR_STATE)
 
 /* ---- FMU states: only pointers pythonfmu3 made are handed back to it --------------------- */
 
@@ -366,7 +402,7 @@ static fmi3Status free_state(Record *r, fmi3FMUState *state)
 
 FMI3_Export fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *state)
 {
-    BEGIN(instance);
+    BEGIN(instance, ALLOWED_IN_ERROR_STATE);
     if (state == NULL) {
         shim_logger(r, fmi3Error, "logStatusError", "fmi3GetFMUState refused: FMUState is NULL");
         END(fmi3Error);
@@ -382,14 +418,16 @@ FMI3_Export fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *stat
 
 FMI3_Export fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState state)
 {
-    BEGIN(instance);
+    BEGIN(instance, ALLOWED_IN_ERROR_STATE);
     if (!known_state(r, state, "fmi3SetFMUState")) END(fmi3Error);
-    END(inner.SetFMUState(instance, state));
+    fmi3Status status = inner.SetFMUState(instance, state);
+    if (worse(status, r->logged) <= fmi3Warning) r->errorState = 0; /* a valid state again */
+    END(status);
 }
 
 FMI3_Export fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *state)
 {
-    BEGIN(instance);
+    BEGIN(instance, ALLOWED_IN_ERROR_STATE);
     if (state == NULL || *state == NULL) END(fmi3OK); /* nothing to free */
     if (!known_state(r, *state, "fmi3FreeFMUState")) END(fmi3Error);
     END(free_state(r, state));
@@ -398,7 +436,7 @@ FMI3_Export fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *sta
 FMI3_Export fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState state,
                                                   size_t *size)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     if (!known_state(r, state, "fmi3SerializedFMUStateSize")) END(fmi3Error);
     END(inner.SerializedFMUStateSize(instance, state, size));
 }
@@ -406,7 +444,7 @@ FMI3_Export fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMU
 FMI3_Export fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState state,
                                              fmi3Byte serializedState[], size_t size)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     if (!known_state(r, state, "fmi3SerializeFMUState")) END(fmi3Error);
     END(inner.SerializeFMUState(instance, state, serializedState, size));
 }
@@ -415,7 +453,7 @@ FMI3_Export fmi3Status fmi3DeserializeFMUState(fmi3Instance instance,
                                                const fmi3Byte serializedState[], size_t size,
                                                fmi3FMUState *state)
 {
-    BEGIN(instance);
+    BEGIN(instance, REFUSED_IN_ERROR_STATE);
     if (state == NULL) {
         shim_logger(r, fmi3Error, "logStatusError",
                     "fmi3DeserializeFMUState refused: FMUState is NULL");
