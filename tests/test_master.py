@@ -209,7 +209,7 @@ def test_reproduction_report_is_current(shipped_runs):
     from cmmg_fmu.studies import reproduction
 
     runs = {name: shipped_runs(name) for name in reproduction.MAIN}
-    expected = reproduction.markdown(reproduction.paper_rows(runs), None)
+    expected = reproduction.markdown(reproduction.main_section(runs, ROOT / "scenarios"), None)
     committed = (ROOT / "docs" / "reproduction.md").read_text()
     main, _, variants = committed.partition("\n## Variants")
     assert main == expected, "run: cmmg reproduce --out docs"
