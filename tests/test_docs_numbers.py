@@ -491,9 +491,9 @@ def test_table_6_alpha_boo_prose_matches_the_reproduction_variants():
     """Decision 21 and docs/results.md: 4-week voids with Table 6's alpha_BOO, as the variant
     rows of docs/reproduction.md (written by `cmmg reproduce --out docs`) give them."""
     durations = {
-        r[-1]: float(r[4].split()[0])
+        r[-1]: float(r[5].split()[0])
         for r in markdown_rows("reproduction.md")
-        if len(r) == 7 and r[1] == "void duration" and r[0] == "Table 2 BOO 4 wk"
+        if len(r) == 9 and r[1] == "void duration" and r[0] == "Table 2 BOO 4 wk"
     }
     assert "with which our 4-week void lasts over 100 s" in page("results.md")
     assert "GF1's 4-week void lasts over 100 s, while GF3's lasts under 10 s" in page("model.md")

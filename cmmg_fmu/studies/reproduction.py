@@ -793,6 +793,30 @@ def _parameters(table: list[tuple[str, str, str, str]]) -> str:
     return text + "".join(f"| {a} | {b} | {c} | {d} |\n" for a, b, c, d in table)
 
 
+def _evidence() -> str:
+    """Decision 63's evidence: Tables 3-4's printed +- against their samples' SD and SEM, and
+    Section 3.2.1's P values against t-tests on either reading."""
+    text = (
+        "\n## The paper's +-: SEM, not SD (decision 63)\n\n"
+        "Tables 3-4 list their four samples per group beside the printed mean +- x:\n\n"
+        "| quantity | group | printed +- | SD of the samples | SEM of the samples |\n"
+        "| --- | --- | --- | --- | --- |\n"
+    )
+    text += "".join(
+        f"| {s.quantity} | {s.group} | {s.printed:.2f} | {s.sd:.3f} | {s.sem:.3f} |\n"
+        for s in paper_data.spreads()
+    )
+    text += (
+        "\nSection 3.2.1's P values for Table 3 against one-sided Welch t-tests "
+        "(scipy's `ttest_ind_from_stats`, n = 4 + 4) reading the printed +- as SEM or as SD:"
+        "\n\n| quantity | P printed | P, +- as SEM | P, +- as SD |\n| --- | --- | --- | --- |\n"
+    )
+    for q, printed in paper_data.TABLE3_P.items():
+        sem, sd = (paper_data.p_values(q, as_sem) for as_sem in (True, False))
+        text += f"| {q} | {printed:g} | {sem:.2g} | {sd:.2g} |\n"
+    return text
+
+
 def main_section(runs: dict[str, list[dict]], scenario_dir: str | Path = "scenarios") -> str:
     """The report up to the variants: what the test regenerates."""
     rows = paper_rows(runs)
@@ -803,6 +827,7 @@ def main_section(runs: dict[str, list[dict]], scenario_dir: str | Path = "scenar
         + summary(rows)
         + _table(rows)
         + _parameters(parameter_table(scenario_dir))
+        + _evidence()
         + flatness.markdown(cap, sc.obstruction["P_c"])
     )
 
