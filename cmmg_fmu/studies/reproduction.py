@@ -665,7 +665,21 @@ def variant_specs(name: str) -> list[Spec]:
     """The 4-week rows of a variant (Table 2 BOO, the restoration day; GF3's rows)."""
     restored = next(s for s in SPECS if s.statement == "void volume restored")
     specs = table2_specs(boo_only=True) + [restored] + (gf3_specs(name) if "gf3" in name else [])
-    return [replace(s, scenario=name) for s in specs]
+    return [_unfitted(replace(s, scenario=name)) for s in specs]
+
+
+#: What a variant sets to the paper's value instead of fitting it: the start of the fitted
+#: parameter's name in its rows (those rows become predictions of the variant).
+VARIANT_UNFITS = {"table6_alpha": "alpha_BOO", "per_month": "time unit"}
+
+
+def _unfitted(spec: Spec) -> Spec:
+    if spec.kind == "structural" and "gf1" not in spec.scenario:
+        return replace(spec, kind="prediction")  # Eq. 20's set point is GF1's only
+    for suffix, parameter in VARIANT_UNFITS.items():
+        if spec.scenario.endswith(suffix) and spec.fitted.startswith(parameter):
+            return replace(spec, kind="prediction", fitted="")
+    return spec
 
 
 def paper_rows(runs: dict[str, list[dict]]) -> list[Row]:
