@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .. import parameters, scenario
 from ..gr import master
+from ..parameters import bladder_from_values
 from ..physics.membrane import LAYER_NAMES, volumetric_growth
 from ..results.report import flow_falls, restored_day, void_at
 from . import flatness, paper_data
@@ -389,6 +390,27 @@ def _recruitment(layer: str, group: str) -> Callable[[Runs], Measured]:
     return measure
 
 
+#: Biaxial stretches at which Fig. 19a's compliance is compared (our grid over the recruitment
+#: range of Tables 4 and A.7).
+BIAXIAL_STRETCHES = (1.0, 1.05, 1.1, 1.2, 1.3, 1.4)
+
+
+def _biaxial_stress(row: dict, group: str) -> list[float]:
+    """The wall's passive Cauchy stress (kPa) of a row's G&R state at each biaxial stretch,
+    mapped to the model by lambda_F / lambda_F_bar (Section 2.6.1)."""
+    b = bladder_from_values(flatness.four_week_values(row, 0.0, 1.0))
+    lam_F = row["R_F_mm"] / (b.R_0 * 1e3)
+    return [b.passive_stress(x * lam_F / LAMBDA_F_BAR[group]) / 1e3 for x in BIAXIAL_STRETCHES]
+
+
+def _compliance(r: Runs) -> Measured:
+    sham, boo = _biaxial_stress(r.sham(), "sham"), _biaxial_stress(r.at(28.0), "BOO")
+    text = "sham / 4 wk (kPa): " + ", ".join(
+        f"{x:g}: {a:.3g} / {b:.3g}" for x, a, b in zip(BIAXIAL_STRETCHES, sham, boo, strict=True)
+    )
+    return Measured(text=text, ok=all(b < a for a, b in zip(sham, boo, strict=True)))
+
+
 def _deposition(layer: str) -> Callable[[Runs], Measured]:
     samples = paper_data.boo_deposition(layer)
 
@@ -509,7 +531,7 @@ def other_specs() -> list[Spec]:
               lo=2.0, hi=math.inf, unit="x", reference=2.0),
         # Table 3 and Section 3.2.1, at the experiment's state: the explanted (unloaded) bladder
         _spec(where="Table 3; Sec. 3.2.1", statement="wall thickness, sham", kind="input",
-              paper="0.78 +- 0.04 mm", band="H_0 of the parameter set",
+              paper="0.78 +- 0.04 mm", band="0.74 to 0.82 mm; H_0 of the parameter set",
               measure=lambda r: _H_0_mm(), lo=0.74, hi=0.82, unit="mm", reference=0.78,
               scenario="boo_gf1 (tau < 0)"),
         _spec(where="Table 3; Sec. 3.2.1", statement="wall thickness, BOO (unloaded)",
@@ -549,6 +571,10 @@ def other_specs() -> list[Spec]:
                   measure=_deposition(layer))
         )
     out += [
+        _spec(where="Fig. 19a; Sec. 5.1", statement="BOO tissue more compliant than sham",
+              kind="prediction", paper="the increase in tissue compliance observed for BOO",
+              band="4-wk passive stress below the sham's at lambda_bar 1 to 1.4 (biaxial frame)",
+              measure=_compliance),
         _spec(where="Sec. 4.2", statement="the first contraction after the obstruction fails",
               kind="structural", paper="unable to contract and overcome the outlet",
               band="first state after tau = 0 is leaky (P_c^BOO > the sham P_max)",
@@ -685,6 +711,57 @@ def _unfitted(spec: Spec) -> Spec:
 def paper_rows(runs: dict[str, list[dict]]) -> list[Row]:
     """The main section: every row of SPECS from boo_gf1-3."""
     return [evaluate(s, runs) for s in SPECS]
+
+
+#: The Appendix B scheme (decision 67): boo_gf*_appendix_b.toml, every rate fitted to its own
+#: target. Its rows are SPECS on those runs, with the targets of its fits as fitted rows.
+APPENDIX_B = tuple(f"{n}_appendix_b" for n in MAIN)
+APPENDIX_B_FITS = {
+    "void volume restored": "beta_m (cmmg calibrate-gr --scheme appendix-b)",
+    "filled radius R_F at 4 wk (paper model)": "alpha_c (Appendix B: the radius when voiding "
+    "is restored, 7.84 mm)",
+    f"SMC stretch restored in the leak (within {STRETCH_RESTORED} of 1.5)": "alpha_m "
+    "(Appendix B: within 1 week)",
+    "void duration": "alpha_BOO (cmmg calibrate-gr --scheme appendix-b)",
+}
+
+
+def scheme_rows(runs: dict[str, list[dict]]) -> list[Row]:
+    """SPECS on the Appendix B scheme's runs (keys APPENDIX_B), its fitted rows marked."""
+    as_main = {m: runs[b] for m, b in zip(MAIN, APPENDIX_B, strict=True)}
+    out = []
+    for spec in SPECS:
+        fitted = APPENDIX_B_FITS.get(spec.statement)
+        if fitted and spec.kind != "input" and not spec.where.endswith("sham"):
+            spec = replace(spec, kind="fitted", fitted=fitted)
+        row = evaluate(spec, as_main)
+        for m, b in zip(MAIN, APPENDIX_B, strict=True):
+            row.scenario = row.scenario.replace(m, b)
+        out.append(row)
+    return out
+
+
+def scheme_table(main: list[Row], appendix_b: list[Row]) -> str:
+    """Predictions of both schemes side by side: the rows that are predictions in both."""
+    text = (
+        "\n## Calibration schemes: one time unit against Appendix B's rate by rate\n\n"
+        "Common time unit (decision 20, the shipped boo_gf1-3): "
+        + summary(main, "main").strip()
+        + "\n\nAppendix B (decision 67, boo_gf*_appendix_b.toml): "
+        + summary(appendix_b, "Appendix B").strip()
+        + "\n\n| where | quantity | band | time unit | inside | Appendix B | inside |\n"
+        "| --- | --- | --- | --- | --- | --- | --- |\n"
+    )
+    both = [(a, b) for a, b in zip(main, appendix_b, strict=True) if a.kind == b.kind]
+    for a, b in both:
+        if a.kind == "prediction":
+            text += (
+                f"| {a.where} | {a.statement} | {a.band} | {a.model} | {_verdict(a.inside)} | "
+                f"{b.model} | {_verdict(b.inside)} |\n"
+            )
+    same = [(a, b) for a, b in both if a.kind == "prediction" and a.inside is not None]
+    n_a, n_b = (sum(x.inside for x in col) for col in zip(*same, strict=True))
+    return text + f"\nOn the {len(same)} rows that are predictions in both: {n_a} and {n_b}.\n"
 
 
 def variant_rows(name: str, rows: list[dict]) -> list[Row]:
@@ -850,7 +927,7 @@ def _outlet(sc) -> dict[str, float]:
     return {"P_c": sc.obstruction["P_c"], "alpha": sc.obstruction["alpha"]}
 
 
-def markdown(main: str, variants: list[Row] | None) -> str:
+def markdown(main: str, variants: list[Row] | None, schemes: str = "") -> str:
     text = main
     if variants is not None:
         text += (
@@ -860,7 +937,7 @@ def markdown(main: str, variants: list[Row] | None) -> str:
             "(time unit 30 d instead of the fitted 33.41 d, decision 20). 35 days each, so "
             "GF3's rows at homeostasis read the last void, day 35.\n\n"
         )
-        text += summary(variants, "variant") + _table(variants)
+        text += summary(variants, "variant") + _table(variants) + schemes
     return text
 
 
@@ -930,12 +1007,14 @@ def reproduce(
     """Run the scenarios, write ``reproduction.md`` and ``reproduction.png`` into out_dir."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    names = MAIN + (VARIANTS if variants else ())
+    names = MAIN + (VARIANTS + APPENDIX_B if variants else ())
     log(f"running {len(names)} scenarios ({host}, {workers} worker(s))")
     runs = run_scenarios(names, scenario_dir, fmu, host, workers)
     main_rows = paper_rows(runs)
     var_rows = [r for n in VARIANTS for r in variant_rows(n, runs[n])] if variants else None
-    (out / "reproduction.md").write_text(markdown(main_section(runs, scenario_dir), var_rows))
+    schemes = scheme_table(main_rows, scheme_rows(runs)) if variants else ""
+    text = markdown(main_section(runs, scenario_dir), var_rows, schemes)
+    (out / "reproduction.md").write_text(text)
     figure(main_rows + (var_rows or []), out / "reproduction.png")
     sc = scenario.load(Path(scenario_dir) / "boo_gf1.toml")
     at28 = void_at(runs["boo_gf1"], 28.0, since=0.0)
