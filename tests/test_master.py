@@ -215,3 +215,24 @@ def test_reproduction_report_is_current(shipped_runs):
     assert main == expected, "run: cmmg reproduce --out docs"
     for name in reproduction.VARIANTS + reproduction.APPENDIX_B:
         assert f"| {name} |" in variants, name
+
+
+def test_appendix_b_targets_and_the_common_units_misses(shipped_runs):
+    """Decision 67's targets: 7.84 mm is the radius of Table 2's BOO V_F = 0.82 + 1.2 ml; the
+    common time unit misses it (R_F 7.98 mm when the volume is restored) and leaves the SMC
+    stretch of the leak 0.05 above lambda_m,h (the report's rows), while boo_gf1_appendix_b,
+    fitted by `cmmg calibrate-gr --scheme appendix-b`, meets each rate's target: R_F 7.84 mm
+    when voiding is restored, the leak's SMC stretch 0.01 above lambda_m,h by day 7, the 45 s
+    void at 4 weeks and the volume restored within a daily void of day 14."""
+    from cmmg_fmu.physics.membrane import radius_from_volume
+    from cmmg_fmu.studies import gr_calibration as g
+
+    assert radius_from_volume(2.02e-6) * 1e3 == pytest.approx(g.R_F_RESTORED_MM, abs=0.005)
+    common = shipped_runs("boo_gf1")
+    assert g.restored_radius(common) == pytest.approx(7.984, abs=0.001)
+    assert g.leak_stretch(common) == pytest.approx(1.5503, abs=1e-4)
+    rows = shipped_runs("boo_gf1_appendix_b")
+    assert g.restored_radius(rows) == pytest.approx(g.R_F_RESTORED_MM, abs=0.01)
+    assert g.leak_stretch(rows) == pytest.approx(g.LAMBDA_M_H + g.STRETCH_TOL, abs=0.002)
+    assert void_at(rows, 28.0, since=0.0)["void_duration_s"] == pytest.approx(45.0, abs=0.5)
+    assert abs(report.restored_day(rows) - 14.0) < 1.0

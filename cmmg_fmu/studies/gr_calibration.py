@@ -218,7 +218,7 @@ def fit_appendix_b(
     for k in range(rounds):
         log(f"  round {k + 1}")
         solve("beta_m", lambda r: min(restored_day(r), 1e3) - RESTORED_DAY, 2.0, 12.0, 0.01)
-        solve("alpha_m", lambda r: leak_stretch(r) - LAMBDA_M_H - STRETCH_TOL, 20.0, 5000.0, 0.5)
+        solve("alpha_m", lambda r: leak_stretch(r) - LAMBDA_M_H - STRETCH_TOL, 40.0, 1000.0, 0.5)
         solve("alpha_c", lambda r: restored_radius(r) - R_F_RESTORED_MM, 1.0, 6.0, 0.005)
         solve(
             "alpha",
