@@ -167,17 +167,13 @@ def test_large_bladder_data_file_as_quoted():
 
 def test_shipped_time_units_and_obstruction_of_decision_20():
     claim = (
-        "every shipped scenario gives 33.41, except the `boo_gf*_per_month.toml` and "
-        "`boo_gf*_appendix_b.toml` variants, 30, and `human_boo.toml`, 100"
+        "every shipped scenario gives 33.41, except the `boo_gf*_per_month.toml` variants, 30, "
+        "and `human_boo.toml`, 100"
     )
     assert claim in page("model.md")
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
         expected = (
-            30.0
-            if path.stem.endswith(("_per_month", "_appendix_b"))
-            else 100.0
-            if path.stem == "human_boo"
-            else 33.41
+            30.0 if "_per_month" in path.name else 100.0 if path.stem == "human_boo" else 33.41
         )
         assert scenario.load(path).time_unit_days == expected, path.name
     obstruction = scenario.load(ROOT / "scenarios" / "boo_gf1.toml").obstruction

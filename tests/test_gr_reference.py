@@ -197,11 +197,11 @@ def test_coupling_keys_are_checked(tmp_path):
 
 def test_shipped_scenarios_agree_on_the_time_unit_and_coupling():
     """Every shipped scenario states its time unit: the fitted 33.41 d, 30 d in the
-    per-month and Appendix B variants (decision 67), the assumed 100 d of human_boo (decision 43); the
+    per-month variants, the assumed 100 d of human_boo (decision 43); the
     production coupling unless it says why not (decision 18)."""
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
         sc = scenario.load(path)
-        expected = 30.0 if path.stem.endswith(("_per_month", "_appendix_b")) else 33.41
+        expected = 30.0 if path.stem.endswith("_per_month") else 33.41
         if path.stem == "human_boo":
             expected = 100.0
         assert sc.time_unit_days == expected, path.name

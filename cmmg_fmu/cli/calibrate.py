@@ -67,8 +67,6 @@ def _calibrate_gr(args) -> int:
     try:
         if args.data:
             return _calibrate_group(sc, fmu, args)
-        if args.scheme == "appendix-b":
-            return _calibrate_appendix_b(sc, fmu, args)
         print(f"fitting the G&R time unit and alpha_BOO of {sc.name} (brentq, full FMU runs)")
         result = gr_calibration.fit(sc, fmu)
     except ValueError as err:  # brentq without a sign change: the target is out of reach
@@ -98,37 +96,6 @@ def _calibrate_gr(args) -> int:
     print(
         f"void volume restored on day {result.restored_day:.2f}; 4-week void "
         f"{result.duration_4wk:.2f} s; written to {args.out}"
-    )
-    return 0
-
-
-def _calibrate_appendix_b(sc, fmu: Path, args) -> int:
-    import json
-
-    from ..results.report import target_table
-    from ..studies import gr_calibration
-
-    print(
-        f"fitting beta_m, alpha_m, alpha_c and alpha_BOO of {sc.name} one by one as Appendix B "
-        f"does, rates per {args.time_unit:g} days (brentq in turn, full FMU runs)"
-    )
-    fit = gr_calibration.fit_appendix_b(sc, fmu, args.time_unit, args.rounds)
-    result = {
-        "scenario": sc.source,
-        "scheme": "appendix-b",
-        "time_unit_days": fit.time_unit_days,
-        "alpha_c": fit.alpha_c,
-        "alpha_m": fit.alpha_m,
-        "beta_m": fit.beta_m,
-        "alpha_BOO_Pa_s_per_m3": fit.alpha_BOO,
-        "targets": target_table(fit.rows, True),
-    }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=2))
-    print(
-        f"per {fit.time_unit_days:g} d: alpha_c = {fit.alpha_c:.4g}, alpha_m = {fit.alpha_m:.4g}, "
-        f"beta_m = {fit.beta_m:.4g} (Table 6: 3.6, 40, 5); alpha_BOO = "
-        f"{fit.alpha_BOO / 1e6:.1f} Pa/(ml/s); written to {args.out}"
     )
     return 0
 
@@ -193,22 +160,7 @@ def register(sub) -> None:
         default=28.0,
         help="days after the obstruction at which the data were taken (28)",
     )
-    p.add_argument(
-        "--scheme",
-        choices=("time-unit", "appendix-b"),
-        default="time-unit",
-        help="time-unit: one common unit of Table 6's rates (decision 20); appendix-b: each "
-        "rate to its own target, as Appendix B does (decision 67)",
-    )
-    p.add_argument(
-        "--time-unit",
-        type=float,
-        default=30.0,
-        help="with --scheme appendix-b: days per unit of the rates (30)",
-    )
-    p.add_argument(
-        "--rounds", type=int, default=2, help="with --data or appendix-b: rounds of the fit (2)"
-    )
+    p.add_argument("--rounds", type=int, default=2, help="with --data: rounds of the fit (2)")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of the cached build")
     add_rebuild(p)
     p.set_defaults(func=_calibrate_gr)

@@ -142,6 +142,8 @@ def fit_group(
 
 
 # ---------------------------------------------------------------- Appendix B, rate by rate
+# The targets by which Appendix B fits each rate on its own (decision 67, which measures them:
+# benchmarks/appendix_b.py).
 
 #: Appendix B's target for alpha_c: "the radius matches the experimental value when voiding is
 #: restored", the radius of Table 2's BOO V_F = 0.82 + 1.2 ml (mm).
@@ -151,18 +153,7 @@ R_F_RESTORED_MM = 7.84
 STRETCH_DAY = 7.0
 STRETCH_TOL = 0.01
 LAMBDA_M_H = 1.5  # Table 6
-
-
-@dataclass
-class AppendixBFit:
-    """Rates fitted one by one as Appendix B does, at a fixed time unit (decision 67)."""
-
-    time_unit_days: float
-    alpha_c: float
-    alpha_m: float
-    beta_m: float
-    alpha_BOO: float
-    rows: list[dict]
+STRETCH_TARGET = LAMBDA_M_H + STRETCH_TOL
 
 
 def leak_stretch(rows: list[dict]) -> float:
@@ -178,55 +169,3 @@ def leak_stretch(rows: list[dict]) -> float:
 def restored_radius(rows: list[dict]) -> float:
     """R_F (mm) of the void on which the void volume is restored."""
     return void_at(rows, restored_day(rows), since=0.0)["R_F_mm"]
-
-
-def fit_appendix_b(
-    sc: Scenario, fmu: str | Path, time_unit_days: float = 30.0, rounds: int = 2, log=print
-) -> AppendixBFit:
-    """Appendix B's calibration through full G&R runs, one brentq per rate in turn: beta_m to
-    the restoration day (Section 4.2's 2 weeks, within Appendix B's "four weeks"), alpha_m to
-    the SMC stretch in the leak by day 7, alpha_c to the radius when voiding is restored, then
-    alpha_BOO to the 45 s 4-week void; ``rounds`` times (each moves the others' optimum)."""
-    if sc.obstruction is None:
-        raise ValueError(f"{sc.source}: calibration needs a scenario with an [obstruction]")
-    x = {
-        "alpha_c": sc.alpha_c,
-        "alpha_m": sc.alpha_m,
-        "beta_m": sc.beta_m,
-        "alpha": sc.obstruction["alpha"],
-    }
-
-    def rows_for(**change) -> list[dict]:
-        y = {**x, **change}
-        case = replace(
-            sc,
-            time_unit_days=time_unit_days,
-            alpha_c=y["alpha_c"],
-            alpha_m=y["alpha_m"],
-            beta_m=y["beta_m"],
-            obstruction={"P_c": sc.obstruction["P_c"], "alpha": y["alpha"]},
-            days=min(sc.days, 29.0),
-            trace_days=[],
-            figures=False,
-        )
-        return master.run(case, fmu).rows
-
-    def solve(name, miss, lo, hi, xtol):
-        x[name] = brentq(lambda v: miss(rows_for(**{name: v})), lo, hi, xtol=xtol)
-        log(f"    {name} = {x[name]:.6g}")
-
-    for k in range(rounds):
-        log(f"  round {k + 1}")
-        solve("beta_m", lambda r: min(restored_day(r), 1e3) - RESTORED_DAY, 2.0, 12.0, 0.01)
-        solve("alpha_m", lambda r: leak_stretch(r) - LAMBDA_M_H - STRETCH_TOL, 40.0, 1000.0, 0.5)
-        solve("alpha_c", lambda r: restored_radius(r) - R_F_RESTORED_MM, 1.0, 6.0, 0.005)
-        solve(
-            "alpha",
-            lambda r: void_at(r, 28.0)["void_duration_s"] - DURATION_4WK,
-            2e9,
-            3e10,
-            1e7,
-        )
-    return AppendixBFit(
-        time_unit_days, x["alpha_c"], x["alpha_m"], x["beta_m"], x["alpha"], rows_for()
-    )

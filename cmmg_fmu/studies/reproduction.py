@@ -713,57 +713,6 @@ def paper_rows(runs: dict[str, list[dict]]) -> list[Row]:
     return [evaluate(s, runs) for s in SPECS]
 
 
-#: The Appendix B scheme (decision 67): boo_gf*_appendix_b.toml, every rate fitted to its own
-#: target. Its rows are SPECS on those runs, with the targets of its fits as fitted rows.
-APPENDIX_B = tuple(f"{n}_appendix_b" for n in MAIN)
-APPENDIX_B_FITS = {
-    "void volume restored": "beta_m (cmmg calibrate-gr --scheme appendix-b)",
-    "filled radius R_F at 4 wk (paper model)": "alpha_c (Appendix B: the radius when voiding "
-    "is restored, 7.84 mm)",
-    f"SMC stretch restored in the leak (within {STRETCH_RESTORED} of 1.5)": "alpha_m "
-    "(Appendix B: within 1 week)",
-    "void duration": "alpha_BOO (cmmg calibrate-gr --scheme appendix-b)",
-}
-
-
-def scheme_rows(runs: dict[str, list[dict]]) -> list[Row]:
-    """SPECS on the Appendix B scheme's runs (keys APPENDIX_B), its fitted rows marked."""
-    as_main = {m: runs[b] for m, b in zip(MAIN, APPENDIX_B, strict=True)}
-    out = []
-    for spec in SPECS:
-        fitted = APPENDIX_B_FITS.get(spec.statement)
-        if fitted and spec.kind != "input" and not spec.where.endswith("sham"):
-            spec = replace(spec, kind="fitted", fitted=fitted)
-        row = evaluate(spec, as_main)
-        for m, b in zip(MAIN, APPENDIX_B, strict=True):
-            row.scenario = row.scenario.replace(m, b)
-        out.append(row)
-    return out
-
-
-def scheme_table(main: list[Row], appendix_b: list[Row]) -> str:
-    """Predictions of both schemes side by side: the rows that are predictions in both."""
-    text = (
-        "\n## Calibration schemes: one time unit against Appendix B's rate by rate\n\n"
-        "Common time unit (decision 20, the shipped boo_gf1-3): "
-        + summary(main, "main").strip()
-        + "\n\nAppendix B (decision 67, boo_gf*_appendix_b.toml): "
-        + summary(appendix_b, "Appendix B").strip()
-        + "\n\n| where | quantity | band | time unit | inside | Appendix B | inside |\n"
-        "| --- | --- | --- | --- | --- | --- | --- |\n"
-    )
-    both = [(a, b) for a, b in zip(main, appendix_b, strict=True) if a.kind == b.kind]
-    for a, b in both:
-        if a.kind == "prediction":
-            text += (
-                f"| {a.where} | {a.statement} | {a.band} | {a.model} | {_verdict(a.inside)} | "
-                f"{b.model} | {_verdict(b.inside)} |\n"
-            )
-    same = [(a, b) for a, b in both if a.kind == "prediction" and a.inside is not None]
-    n_a, n_b = (sum(x.inside for x in col) for col in zip(*same, strict=True))
-    return text + f"\nOn the {len(same)} rows that are predictions in both: {n_a} and {n_b}.\n"
-
-
 def variant_rows(name: str, rows: list[dict]) -> list[Row]:
     return [evaluate(s, {name: rows}) for s in variant_specs(name)]
 
@@ -927,7 +876,7 @@ def _outlet(sc) -> dict[str, float]:
     return {"P_c": sc.obstruction["P_c"], "alpha": sc.obstruction["alpha"]}
 
 
-def markdown(main: str, variants: list[Row] | None, schemes: str = "") -> str:
+def markdown(main: str, variants: list[Row] | None) -> str:
     text = main
     if variants is not None:
         text += (
@@ -937,7 +886,7 @@ def markdown(main: str, variants: list[Row] | None, schemes: str = "") -> str:
             "(time unit 30 d instead of the fitted 33.41 d, decision 20). 35 days each, so "
             "GF3's rows at homeostasis read the last void, day 35.\n\n"
         )
-        text += summary(variants, "variant") + _table(variants) + schemes
+        text += summary(variants, "variant") + _table(variants)
     return text
 
 
@@ -1007,13 +956,12 @@ def reproduce(
     """Run the scenarios, write ``reproduction.md`` and ``reproduction.png`` into out_dir."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    names = MAIN + (VARIANTS + APPENDIX_B if variants else ())
+    names = MAIN + (VARIANTS if variants else ())
     log(f"running {len(names)} scenarios ({host}, {workers} worker(s))")
     runs = run_scenarios(names, scenario_dir, fmu, host, workers)
     main_rows = paper_rows(runs)
     var_rows = [r for n in VARIANTS for r in variant_rows(n, runs[n])] if variants else None
-    schemes = scheme_table(main_rows, scheme_rows(runs)) if variants else ""
-    text = markdown(main_section(runs, scenario_dir), var_rows, schemes)
+    text = markdown(main_section(runs, scenario_dir), var_rows)
     (out / "reproduction.md").write_text(text)
     figure(main_rows + (var_rows or []), out / "reproduction.png")
     sc = scenario.load(Path(scenario_dir) / "boo_gf1.toml")
