@@ -85,10 +85,12 @@ def test_the_headline_counts_predictions_only():
 
 
 def test_a_band_row_judges_its_value_and_its_sd_band():
-    """A numeric spec is inside exactly on its band; the SD band gives its own verdict."""
+    """A numeric spec is inside exactly on its band, the SD band gives its own verdict, and a
+    miss says by how much, against the nearer edge of the band."""
     spec = Spec("Table 2 BOO 4 wk", "mass", "prediction", "0.35", "b", lambda r: 0.45,
                 0.309, 0.391, "g", 0.35, sd=(0.208, 0.492))  # fmt: skip
     row = reproduction.evaluate(spec, {"boo_gf1": []})
-    assert (row.inside, row.inside_sd, row.model) == (False, True, "0.45 g")
+    assert (row.inside, row.inside_sd) == (False, True)
+    assert row.model == "0.45 g (+15 % from the band)"  # 0.45 / 0.391 - 1
     nan = Spec("x", "y", "prediction", "p", "b", lambda r: Measured(math.nan), 0.0, 1.0)
     assert reproduction.evaluate(nan, {"boo_gf1": []}).inside is None

@@ -137,6 +137,17 @@ def _range(lo: float, hi: float, unit: str) -> str:
     return f"{_fmt(lo)} to {_fmt(hi)} {unit}".strip()
 
 
+def _miss(spec: Spec, value: float, inside: bool | None) -> str:
+    """How far a numeric row misses its band: relative to the nearer edge."""
+    if inside is not False or math.isnan(spec.lo) or math.isinf(value):
+        return ""
+    edge = spec.hi if value > spec.hi else spec.lo
+    if edge == 0.0:
+        return ""
+    pct = 100.0 * (value / edge - 1.0)
+    return f" ({pct:+.1f} % from the band)" if abs(pct) < 10.0 else f" ({pct:+.0f} % from the band)"
+
+
 def evaluate(spec: Spec, runs: dict[str, list[dict]]) -> Row:
     """The row of one spec from the runs."""
     got = spec.measure(Runs(runs, spec.scenario.split(",")[0].split(" ")[0]))
@@ -156,7 +167,7 @@ def evaluate(spec: Spec, runs: dict[str, list[dict]]) -> Row:
         spec.kind,
         spec.paper,
         spec.band,
-        m.text or f"{_fmt(m.value)} {spec.unit}".strip(),
+        (m.text or f"{_fmt(m.value)} {spec.unit}".strip()) + _miss(spec, m.value, inside),
         inside,
         spec.scenario,
         inside_sd,
