@@ -209,9 +209,23 @@ def test_reproduction_report_is_current(shipped_runs):
     from cmmg_fmu.studies import reproduction
 
     runs = {name: shipped_runs(name) for name in reproduction.MAIN}
-    expected = reproduction.markdown(reproduction.paper_rows(runs), None)
+    expected = reproduction.markdown(reproduction.main_section(runs, ROOT / "scenarios"), None)
     committed = (ROOT / "docs" / "reproduction.md").read_text()
     main, _, variants = committed.partition("\n## Variants")
     assert main == expected, "run: cmmg reproduce --out docs"
     for name in reproduction.VARIANTS:
         assert f"| {name} |" in variants, name
+
+
+def test_the_common_unit_misses_appendix_b_targets(shipped_runs):
+    """Decision 20: 7.84 mm is the radius of Table 2's BOO V_F = 0.82 + 1.2 ml, Appendix B's
+    target for alpha_c; with the common time unit R_F is 7.98 mm when the volume is restored,
+    and the leak's SMC stretch stays 0.05 above lambda_m,h (Appendix B: restored within a
+    week), as the reproduction report's rows say."""
+    from cmmg_fmu.physics.membrane import radius_from_volume
+    from cmmg_fmu.studies import gr_calibration as g
+
+    assert radius_from_volume(2.02e-6) * 1e3 == pytest.approx(g.R_F_RESTORED_MM, abs=0.005)
+    rows = shipped_runs("boo_gf1")
+    assert g.restored_radius(rows) == pytest.approx(7.984, abs=0.001)
+    assert g.leak_stretch(rows) == pytest.approx(1.5503, abs=1e-4)

@@ -139,3 +139,33 @@ def fit_group(
             f"alpha_BOO {x['alpha'] / 1e6:.1f} Pa/(ml/s)"
         )
     return GroupFit(x["unit"], x["P_c"], x["alpha"], rows_for())
+
+
+# ---------------------------------------------------------------- Appendix B, rate by rate
+# The targets by which Appendix B fits each rate on its own (decision 67, which measures them:
+# benchmarks/appendix_b.py).
+
+#: Appendix B's target for alpha_c: "the radius matches the experimental value when voiding is
+#: restored", the radius of Table 2's BOO V_F = 0.82 + 1.2 ml (mm).
+R_F_RESTORED_MM = 7.84
+#: Appendix B's target for alpha_m: the SMC stretch restored "within 1 week" (days), read in
+#: the leak, within STRETCH_TOL of lambda_m,h (every void is triggered there by construction).
+STRETCH_DAY = 7.0
+STRETCH_TOL = 0.01
+LAMBDA_M_H = 1.5  # Table 6
+STRETCH_TARGET = LAMBDA_M_H + STRETCH_TOL
+
+
+def leak_stretch(rows: list[dict]) -> float:
+    """lambda_m of the last leaky state on or before STRETCH_DAY (before voiding returns)."""
+    voids = [r["tau_days"] for r in rows if r["phase"] == "void" and r["tau_days"] > 0.0]
+    first = voids[0] if voids else float("inf")
+    leaky = [
+        r for r in rows if r["phase"] == "leaky" and 0.0 < r["tau_days"] <= min(first, STRETCH_DAY)
+    ]
+    return leaky[-1]["lambda_m_F"] if leaky else float("nan")
+
+
+def restored_radius(rows: list[dict]) -> float:
+    """R_F (mm) of the void on which the void volume is restored."""
+    return void_at(rows, restored_day(rows), since=0.0)["R_F_mm"]
