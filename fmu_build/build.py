@@ -46,7 +46,9 @@ from pathlib import Path
 from pythonfmu.builder import FmuBuilder
 
 import cmmg_fmu
+from cmmg_fmu.cosim.fmu_cache import cache_root
 
+from .kernel import compile_kernel
 from .model_description import rewrite_model_description
 
 log = logging.getLogger(__name__)
@@ -167,7 +169,7 @@ def _stage(script: Path, stage: Path) -> Path:
 def _copy_package(package: Path) -> None:
     """Copy ``PACKAGE_SUBSET`` of cmmg_fmu to ``package`` (a new directory)."""
     package.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.c")  # kernel: build()
     for item in PACKAGE_SUBSET:
         source = PACKAGE_DIR / item
         if source.is_dir():
@@ -367,6 +369,7 @@ def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
         stage.mkdir()
         if script is None:
             staged, package = _stage_entry(slave, guid, stage)
+            compile_kernel(stage / package, compiler, cache_root() / "kernel")
             project_files = [stage / package]
             slave_module, shown = f"{package}.fmu.{slave}_slave", f"{slave}_slave.py"
         else:

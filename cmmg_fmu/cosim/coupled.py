@@ -28,8 +28,7 @@ import json
 import math
 from pathlib import Path
 
-from scipy.optimize import brentq
-
+from ..physics.kernel_loader import KERNEL
 from ..physics.micturition import CONTRACTION, RELAXATION, VOIDING
 from ..physics.outlets import griffiths_compliance
 from .builtin import INFLOW_MODELS, URETHRA_MODELS, builtin_fmu
@@ -164,7 +163,8 @@ class CoupledHost:
                     f"urethra {self.sc.urethra['model']}: {self.q_var} stays below Q_in = "
                     f"{target:g} m3/s up to {self.p_var} = {P_SEARCH_MAX:g} Pa; it never opens"
                 )
-        return brentq(lambda p: self._urethra_flow(p) - target, 0.0, hi, xtol=1e-9, rtol=1e-12)
+        flow = self._urethra_flow
+        return KERNEL.brentq(lambda p: flow(p) - target, 0.0, hi, xtol=1e-9, rtol=1e-12)
 
     # ------------------------------------------------------------------ master interface
     def set(self, values: dict) -> None:

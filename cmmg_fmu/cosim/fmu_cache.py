@@ -2,10 +2,12 @@
 
 An FMU is built from the package subset it ships (``fmu_build.PACKAGE_SUBSET``: the slaves,
 the physics and the parameters), the build code and status shim in ``fmu_build/``, and the
-pythonfmu and Python it is built with. The cache directory of a build is named by a SHA-256
-digest of exactly these, so an edit to any of them selects a new directory and the next
-command builds afresh, while an unchanged tree reuses the FMUs (building one takes about a
-second, most of it the C compiler). The cache is ``$CMMG_FMU_CACHE``, else
+pythonfmu, Cython, C compiler and Python it is built with. The cache directory of a build is
+named by a SHA-256 digest of exactly these, so an edit to any of them selects a new directory
+and the next command builds afresh, while an unchanged tree reuses the FMUs (building one
+takes about a second, most of it the C compiler; the segment kernel's compile, about 15 s,
+is kept apart in ``kernel/`` and reused while its own inputs stay unchanged:
+fmu_build/kernel.py). The cache is ``$CMMG_FMU_CACHE``, else
 ``$XDG_CACHE_HOME/cmmg-fmu``, else ``~/.cache/cmmg-fmu``.
 """
 
@@ -17,6 +19,8 @@ import hashlib
 import importlib.util
 import os
 import platform
+import shutil
+import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -66,15 +70,27 @@ def _sources() -> list[Path]:
     return sorted(p for p in files if "__pycache__" not in p.parts)
 
 
+def _compiler() -> str:
+    """The C compiler that builds the shim and the segment kernel, with its version (its
+    first ``--version`` line: fmu_build/kernel.py's compiler_identity, without importing
+    fmu_build, which imports pythonfmu)."""
+    compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc") or "none"
+    try:
+        out = subprocess.run([compiler, "--version"], capture_output=True, text=True).stdout
+    except OSError:
+        return compiler
+    return f"{compiler}: {out.splitlines()[0] if out else ''}"
+
+
 def digest() -> str:
     """SHA-256 over the FMU's inputs (file paths and contents) and the tool versions."""
     h = hashlib.sha256()
-    for tool in ("pythonfmu", "fmpy"):
+    for tool in ("pythonfmu", "fmpy", "cython"):
         try:
             h.update(f"{tool}={metadata.version(tool)}\n".encode())
         except metadata.PackageNotFoundError:
             h.update(f"{tool}=none\n".encode())
-    h.update(f"{sys.version}\n{platform.machine()}\n".encode())
+    h.update(f"{sys.version}\n{platform.machine()}\n{_compiler()}\n".encode())
     for path in _sources():
         rel = path.relative_to(_PACKAGE.parent) if path.is_relative_to(_PACKAGE.parent) else path
         h.update(f"{rel.as_posix()}\n".encode())

@@ -9,6 +9,12 @@ from __future__ import annotations
 
 import math
 
+from .kernel_loader import KERNEL
+
+# Eq. 12 is written once, in the segment kernel, which integrates it (physics/kernel.py).
+stimulus_ramp = KERNEL.stimulus_ramp
+stimulus_decay = KERNEL.stimulus_decay
+
 
 def neo_hookean_stress(lam: float, k_nc: float, factor: float = 1.0, folding: bool = True) -> float:
     """Matrix stress sigma_nc = factor * k_nc * lam^2 (1 - lam^-6) in Pa (Eq. 8, Appendix B).
@@ -111,18 +117,3 @@ def active_stress(
 ) -> float:
     """Active SMC Cauchy stress S m_m k_m^act g_m(lam_m) in Pa (Eq. 11)."""
     return stimulus * m_smc * k_act * g_m(lam_m, lam_min, lam_max)
-
-
-def stimulus_ramp(t: float, k_m1: float) -> float:
-    """Rising branch of S(t), 1 - 1/(1 + (t/k_m1)^4), t in s since the trigger (Eq. 12)."""
-    if t <= 0.0:
-        return 0.0
-    x = (t / k_m1) ** 4
-    return x / (1.0 + x)
-
-
-def stimulus_decay(t_since_crit: float, s_crit: float, k_m2: float) -> float:
-    """Decaying branch of S(t), S(t_crit) / (1 + ((t - t_crit)/k_m2)^4) (Eq. 12)."""
-    if t_since_crit <= 0.0:
-        return s_crit
-    return s_crit / (1.0 + (t_since_crit / k_m2) ** 4)

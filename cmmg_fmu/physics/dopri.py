@@ -10,7 +10,9 @@ integrator").
 The results agree with scipy's within the tolerance, not to rounding: the error estimate is a
 sum that cancels to ~1e-6 of its terms, so the order of summation (numpy's BLAS or ours) moves
 step sizes at the 1e-6 level (tests/test_dopri.py). Only terminal events are supported, which
-is all the cycle uses.
+is all the cycle uses. The cycle's segments run on the same method in the segment kernel
+(kernel.py), pinned to this solver bit for bit (tests/test_kernel.py); this one integrates
+the G&R laws and any other Python right-hand side.
 """
 
 from __future__ import annotations
@@ -20,43 +22,14 @@ import math
 from collections.abc import Callable, Sequence
 from operator import mul
 
-from scipy.optimize import brentq
+from .kernel_loader import KERNEL
 
 _EPS = 2.220446049250313e-16  # float64 machine epsilon
 SAFETY, MIN_FACTOR, MAX_FACTOR = 0.9, 0.2, 10.0
 _ERROR_EXPONENT = -1.0 / 5.0  # -1 / (error estimator order + 1)
 
-_C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
-_A = (
-    (),
-    (1 / 5,),
-    (3 / 40, 9 / 40),
-    (44 / 45, -56 / 15, 32 / 9),
-    (19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729),
-    (9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656),
-)
-_B = (35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84)
-_E = (-71 / 57600, 0.0, 71 / 16695, -71 / 1920, 17253 / 339200, -22 / 525, 1 / 40)
-_P_ROWS = (
-    (1.0, -8048581381 / 2820520608, 8663915743 / 2820520608, -12715105075 / 11282082432),
-    (0.0, 0.0, 0.0, 0.0),
-    (
-        0.0,
-        131558114200 / 32700410799,
-        -68118460800 / 10900136933,
-        87487479700 / 32700410799,
-    ),
-    (0.0, -1754552775 / 470086768, 14199869525 / 1410260304, -10690763975 / 1880347072),
-    (
-        0.0,
-        127303824393 / 49829197408,
-        -318862633887 / 49829197408,
-        701980252875 / 199316789632,
-    ),
-    (0.0, -282668133 / 205662961, 2019193451 / 616988883, -1453857185 / 822651844),
-    (0.0, 40617522 / 29380423, -110615467 / 29380423, 69997945 / 29380423),
-)
-
+# The Dormand-Prince tableau, one copy for this solver and the segment kernel.
+_C, _A, _B, _E, _P_ROWS = KERNEL._C, KERNEL._A, KERNEL._B, KERNEL._E, KERNEL._P_ROWS
 _P = tuple(zip(*_P_ROWS, strict=True))  # columns: coefficients of x, x^2, x^3, x^4
 # Stage combinations are sum(map(mul, stages, coefficients)) (inlined: this is the hot path).
 
@@ -207,7 +180,7 @@ class _Stepper:
 
 def _root(event, sol: _Interpolant, t_old: float, t: float) -> float:
     """The zero of event(t, y(t)) within the step, to solve_ivp's tolerance (4 eps)."""
-    return brentq(lambda s: event(s, sol(s)), t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
+    return KERNEL.brentq(lambda s: event(s, sol(s)), t_old, t, xtol=4 * _EPS, rtol=4 * _EPS)
 
 
 def solve(

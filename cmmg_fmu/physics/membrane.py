@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 from .constitutive import active_stress, ensemble_stress, neo_hookean_stress, triangle_pieces
+from .kernel_loader import KERNEL
 
 LAYER_NAMES = ("LP", "DL", "AD")
 
@@ -132,49 +133,17 @@ class Bladder:
 
     def pressure_function(self) -> Callable[[float, float], float]:
         """``P(lam, S)`` = ``pressure(lam, S)`` in Pa, the same arithmetic with every
-        constant bound once, for the integrator's right-hand side and its events (hundreds of
+        constant bound once: the segment kernel's ``PressureLaw`` (physics/kernel.py, compiled
+        where it is built), for the integrator's right-hand side and its events (hundreds of
         calls a void). It writes out again the bodies of ``neo_hookean_stress``,
-        ``ensemble_stress`` and ``g_m`` on purpose: calling them from here was 7-18 % slower
-        with all three layers recruited (the obstructed bladder's range; 19 Dec 2026).
+        ``ensemble_stress`` and ``g_m``, as C arithmetic where compiled;
         tests/test_constitutive.py checks the two paths agree to the last bit on every
-        branch, so an edit to one law that is not made here fails."""
-        geometry0, log = self._geometry, math.log
-        k_nc, factor, folding = self.k_nc, self.k_nc_factor, self.membrane_folding
-        collagen = self._collagen
-        m_smc, k_act = self.m_smc, self.k_act
-        lam_Rm, lam_min, lam_max = self.lambda_Rm, self.lambda_m_min, self.lambda_m_max
-
-        def pressure(lam: float, S: float) -> float:
-            if lam <= 0.0:
-                return 0.0
-            sigma = 0.0 if folding and lam < 1.0 else factor * k_nc * lam * lam * (1.0 - lam**-6)
-            lam2 = lam * lam
-            for r, a, pieces, scale in collagen:
-                if lam <= a:
-                    continue
-                if not pieces:
-                    lc = lam / a
-                    sigma += r * (scale * lc * (lc - 1.0))
-                    continue
-                total = log_terms = 0.0
-                for lo, hi, p, q in pieces:
-                    if lam <= lo:
-                        break
-                    top = hi if lam > hi else lam
-                    log_terms += (q * lam2 - p * lam) * log(top / lo)
-                    total += -p * lam2 * (1.0 / top - 1.0 / lo) - q * lam * (top - lo)
-                sigma += r * (scale * (total + log_terms))
-            geometry = geometry0 / lam**3
-            passive = geometry * sigma
-            if S <= 0.0:
-                return passive
-            lam_m = lam / lam_Rm
-            if lam_m <= lam_min or lam_m >= lam_max:
-                return passive + geometry * 0.0
-            g = (lam_m**4 + lam_m**2) * (lam_m - lam_min) * (lam_max - lam_m)
-            return passive + geometry * (S * m_smc * k_act * g)
-
-        return pressure
+        branch, so an edit to one law that is not made there fails."""
+        return KERNEL.PressureLaw(
+            self.R_0, self._geometry, self.k_nc, self.k_nc_factor, self.membrane_folding,
+            self._collagen, self.m_smc, self.k_act, self.lambda_Rm, self.lambda_m_min,
+            self.lambda_m_max,
+        )  # fmt: skip
 
     def _active_stress(self, lam: float, stimulus: float) -> float:
         """SMC stress in Pa (Eq. 11) at tissue stretch ``lam`` and stimulus S."""

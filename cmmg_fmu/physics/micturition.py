@@ -10,9 +10,10 @@ state"), the leaking bladder sits where its passive pressure is alpha Q_in + P_c
 exactly Q_in; the seconds-long transient into that state is not resolved (it moves less than
 Q_in x 1 s of volume) and the bladder fills without outflow up to it. Every other phase,
 including the draining of a bladder above its leak pressure, integrates
-dV/dt = Q_in - Q(P(V, S(t))) with RK45 (dopri.py) and root-finds its events on the dense
-output. A host that steps the cycle only *reads* segments; it never splits them, so results do
-not depend on the host's step size. Segments are rebuilt from their origin, which is all a
+dV/dt = Q_in - Q(P(V, S(t))) with RK45 and root-finds its events on the dense output, in
+one call of the segment kernel (kernel.py, compiled where it is built; decision 47). A host
+that steps the cycle only *reads* segments; it never splits them, so results do not depend
+on the host's step size. Segments are rebuilt from their origin, which is all a
 saved state needs to hold, so a restored cycle continues bit-identically.
 
 Time inside an episode (trigger to end of relaxation) is local: tau = t - t_ref with t_ref the
@@ -26,18 +27,16 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field, fields
 
-from scipy.optimize import brentq
-
-from . import dopri
 from .constitutive import stimulus_decay, stimulus_ramp
+from .kernel_loader import KERNEL
 from .membrane import Bladder, radius_from_volume
-from .urethra import leak_pressure, linear_urethra_flow, open_urethra_flow
+from .urethra import leak_pressure, linear_urethra_flow
 from .urodynamics import clinical_metrics
 
 FILLING, CONTRACTION, VOIDING, RELAXATION, LEAKING = range(5)
 
 #: S reached by the ramp at which a contraction that produced no flow counts as failed.
-S_FULL = 0.999
+S_FULL = KERNEL.S_FULL
 #: S below which relaxation ends and the stimulus is set to zero (t_end of Eq. 12).
 S_OFF = 1e-3
 #: Horizons (s) after which an open-ended segment is restarted from its end state.
@@ -205,7 +204,7 @@ def passive_volume_at(b: Bladder, V: float, P: float) -> float | None:
     while lo < 50.0:
         hi = lo * 1.02 + 1e-3
         if b.passive_pressure(hi) >= P:
-            root = brentq(lambda x: b.passive_pressure(x) - P, lo, hi, xtol=1e-14)
+            root = KERNEL.brentq(lambda x: b.passive_pressure(x) - P, lo, hi, xtol=1e-14)
             return b.volume(root)
         lo = hi
     return None
@@ -449,19 +448,8 @@ class Micturition(CycleBase):
         return super()._stimulus(tau)
 
     def _stimulus_rate(self, tau: float) -> float:
-        s, st = self.state, self.settings
-        if st.external_stimulus or s.phase in (FILLING, LEAKING):
-            return 0.0
-        if tau >= s.tau_crit:
-            x = tau - s.tau_crit
-            if x <= 0.0:
-                return 0.0
-            y = (x / st.k_m2) ** 4
-            return -s.S_crit * (4.0 * y / x) / (1.0 + y) ** 2
-        if tau <= 0.0:
-            return 0.0
-        x = (tau / st.k_m1) ** 4
-        return (4.0 * x / tau) / (1.0 + x) ** 2
+        """dS/dt in 1/s at local time tau (Eq. 12 differentiated)."""
+        return self._kernel_segment().stimulus_rate(tau)
 
     def _leak_pressure(self) -> float:
         """Passive pressure of the steady leak, alpha Q_in + P_c (Eq. 14)."""
@@ -473,18 +461,9 @@ class Micturition(CycleBase):
     def _pressure(self, tau: float, V: float) -> float:
         return self.bladder.pressure(self.bladder.stretch(V), self._stimulus(tau))
 
-    def _pressure_rate(self, tau: float, V: float, pressure=None) -> float:
-        """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak.
-        ``pressure``: a segment's ``pressure_function`` (the same values, faster)."""
-        b = self.bladder
-        pressure = pressure or b.pressure
-        lam = b.stretch(V)
-        S = self._stimulus(tau)
-        h = 1e-6 * lam
-        dP_dlam = (pressure(lam + h, S) - pressure(lam - h, S)) / (2.0 * h)
-        dV_dt = self.inputs.Q_in - self._flow(pressure(lam, S))
-        dS_dt = self._stimulus_rate(tau)
-        return dP_dlam * lam / (3.0 * V) * dV_dt + b.active_pressure(lam, 1.0) * dS_dt
+    def _pressure_rate(self, tau: float, V: float) -> float:
+        """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak."""
+        return self._kernel_segment().pressure_rate(tau, V)
 
     # ----------------------------------------------------------------- segments
     def _current(self) -> _Segment:
@@ -540,35 +519,31 @@ class Micturition(CycleBase):
         """First volume >= V at which the passive pressure reaches Eq. 14's, or None."""
         return passive_volume_at(self.bladder, V, self._leak_pressure())
 
-    def _events(self, pressure) -> list:
-        """Terminal event functions of the current phase, each with a ``name`` attribute;
-        ``pressure(tau, V)`` is the segment's ``_pressure``."""
-        s, st, b = self.state, self.settings, self.bladder
-        scale, P_c = b.V_0, self.inputs.P_c
-        events = []
+    def _events(self) -> tuple[list, dict]:
+        """Terminal events of the current phase: their names and the kernel's event kinds
+        (kernel.FLOW_START, ...), and the thresholds of those that have one."""
+        s, st = self.state, self.settings
+        names, kinds, thresholds = [], [], {}
 
-        def add(name, fun, direction):
-            fun.terminal, fun.direction, fun.name = True, direction, name
-            events.append(fun)
-
-        def excess(tau, y):
-            return pressure(tau, y[0] * scale) - P_c
+        def add(name, kind):
+            names.append(name)
+            kinds.append(kind)
 
         if st.external_stimulus:
-            add("flow_start", excess, 1)
-            add("flow_stop", lambda tau, y: excess(tau, y), -1)
+            add("flow_start", KERNEL.FLOW_START)
+            add("flow_stop", KERNEL.FLOW_STOP)
         elif s.phase == CONTRACTION:
-            add("flow_start", excess, 1)
+            add("flow_start", KERNEL.FLOW_START)
         elif s.phase == VOIDING:
-            add("flow_stop", excess, -1)
+            add("flow_stop", KERNEL.FLOW_STOP)
             if not s.peak_found:
-                fast = b.pressure_function()
-                add("peak", lambda tau, y: self._pressure_rate(tau, y[0] * scale, fast), -1)
+                add("peak", KERNEL.PEAK)
             elif math.isnan(s.tau_crit):
                 q_crit = crit_flow(s.Q_max, self.inputs.Q_in, st.Q_crit_fraction)
-                add("q_crit", lambda tau, y: self._flow(excess(tau, y) + P_c) - q_crit, -1)
+                add("q_crit", KERNEL.Q_CRIT)
+                thresholds["q_crit"] = q_crit
             if not s.peak_found and self.inputs.Q_in > 0.0:
-                add("stalled", lambda tau, y: self._stall(tau, pressure(tau, y[0] * scale)), 1)
+                add("stalled", KERNEL.STALLED)
         elif s.phase == LEAKING:  # draining down to the leak pressure
             # Aim inside the band within which _fill_or_leak counts the leak as steady, not
             # at its edge: at the edge the event's state rounds to either side, and on the
@@ -576,32 +551,49 @@ class Micturition(CycleBase):
             # after event (issue 13: >1e5 events under an hourly inflow, whose every fall of
             # Q_in starts such a drain).
             p_leak = self._leak_pressure()
-            target = p_leak + 0.5 * self._drain_band(p_leak)
-            add(
-                "leak_settled",
-                lambda tau, y: b.passive_pressure(b.stretch(y[0] * scale)) - target,
-                -1,
-            )
-        return events
+            add("leak_settled", KERNEL.LEAK_SETTLED)
+            thresholds["target"] = p_leak + 0.5 * self._drain_band(p_leak)
+        return names, kinds, thresholds
+
+    def _kernel_segment(self, kinds=(), thresholds=None) -> KERNEL.Segment:
+        """The kernel's ODE of the current segment, y = (V, outflow since the origin) / V_0.
+
+        The flow law is the segment's branch of Eq. 13 (decision 45): none while contracting
+        (the segment ends where flow starts) and the linear branch while voiding (it ends
+        where flow stops). With the kink at P_c inside the right-hand side, the stages of a
+        step past the segment's end saw the other branch; the error estimate rejected the
+        step, and it was shrunk and tried again up to the event (about 20 tries a void)."""
+        s, st, b, inputs = self.state, self.settings, self.bladder, self.inputs
+        if s.phase == CONTRACTION:
+            flow = KERNEL.NO_FLOW
+        else:
+            flow = KERNEL.OPEN_FLOW if s.phase == VOIDING else KERNEL.LINEAR_FLOW
+        if st.external_stimulus:
+            stimulus = KERNEL.EXTERNAL_STIMULUS
+        else:
+            episode = s.phase not in (FILLING, LEAKING)
+            stimulus = KERNEL.EQ12_STIMULUS if episode else KERNEL.NO_STIMULUS
+        return KERNEL.Segment(
+            b.pressure_function(), b.V_0, inputs.Q_in, inputs.P_c, inputs.alpha, flow, stimulus,
+            st.k_m1, st.k_m2, s.tau_crit, s.S_crit, inputs.stimulus, kinds,
+            **(thresholds or {}),
+        )  # fmt: skip
 
     def _ode_segment(self) -> _Segment:
         s, st = self.state, self.settings
         scale, tau0, V_out0 = self.bladder.V_0, s.tau0, s.V_out0
-        pressure = self._segment_pressure()
-        rhs = self._rhs(pressure, scale)
         tau_stop, event = self._horizon()
         if tau_stop <= tau0:
             V0 = s.V0
             return _Segment(tau0, tau0, event, lambda tau: (V0, V_out0))
-        events = self._events(pressure)
+        names, kinds, thresholds = self._events()
+        segment = self._kernel_segment(kinds, thresholds)
         # outflow counted from the origin: its running total must not steer the step size
-        y0 = [s.V0 / scale, 0.0]
+        y0 = (s.V0 / scale, 0.0)
         phase, t_ref = s.phase, s.t_ref  # a lazy segment is integrated after they change
 
         def solve():
-            sol = dopri.solve(
-                rhs, (tau0, tau_stop), y0, rtol=st.rtol, atol=st.rtol * 1e-3, events=events
-            )
+            sol = KERNEL.solve(segment, tau0, tau_stop, *y0, st.rtol, st.rtol * 1e-3)
             if sol.status < 0:
                 raise IntegrationError(
                     f"RK45 failed in phase {phase} at t = {t_ref + tau0} s: {sol.message}"
@@ -615,54 +607,13 @@ class Micturition(CycleBase):
 
             return evaluate
 
-        if not events:  # a relaxation: its end is known before it is integrated
+        if not kinds:  # a relaxation: its end is known before it is integrated
             at_origin = evaluator(lambda tau: y0)  # what the dense output gives there
             return _Segment(tau0, tau_stop, event, at_origin, lambda: evaluator(solve().sol))
         sol = solve()
         if sol.status == 1:
-            hits = [
-                (float(ts[0]), e.name)
-                for ts, e in zip(sol.t_events, events, strict=True)
-                if len(ts)
-            ]
-            tau_stop, event = min(hits)
+            tau_stop, event = sol.t_event, names[sol.event]
         return _Segment(tau0, tau_stop, event, evaluator(sol.sol))
-
-    def _rhs(self, pressure, scale: float):
-        """dy/dt of an ODE segment, y = (V, outflow since the origin) / V_0.
-
-        The flow law is the segment's branch of Eq. 13 (decision 45): none while contracting
-        (the segment ends where flow starts) and the linear branch while voiding (it ends
-        where flow stops). With the kink at P_c inside the right-hand side, the stages of a
-        step past the segment's end saw the other branch; the error estimate rejected the
-        step, and it was shrunk and tried again up to the event (about 20 tries a void)."""
-        q_in, P_c, alpha = self.inputs.Q_in, self.inputs.P_c, self.inputs.alpha
-        if self.state.phase == CONTRACTION:
-            return lambda tau, y: [q_in / scale, 0.0]
-        flow = open_urethra_flow if self.state.phase == VOIDING else linear_urethra_flow
-
-        def rhs(tau, y):
-            Q = flow(pressure(tau, y[0] * scale), P_c, alpha)
-            return [(q_in - Q) / scale, Q / scale]
-
-        return rhs
-
-    def _segment_pressure(self):
-        """``_pressure`` for the segment being built, with the lookups bound once (the hot
-        path) and its last value remembered: the events are evaluated at the end of a step,
-        where its last stage evaluated the right-hand side."""
-        pressure, stretch = self.bladder.pressure_function(), self.bladder.stretch
-        stimulus = self._stimulus
-        last = [math.nan, math.nan, 0.0]  # tau, V, P
-
-        def segment_pressure(tau: float, V: float) -> float:
-            if tau == last[0] and V == last[1]:
-                return last[2]
-            P = pressure(stretch(V), stimulus(tau))
-            last[:] = tau, V, P
-            return P
-
-        return segment_pressure
 
     def _horizon(self) -> tuple[float, str]:
         """Local end time and event name of a segment that meets no other event."""
@@ -771,8 +722,7 @@ class Micturition(CycleBase):
         the inflow, before any flow peak: it then fills while contracting, its pressure
         rises towards P_c + alpha Q_in for ever and neither the peak nor Q_crit comes. Such
         a void (a contraction that barely overcomes P_c) relaxes there instead."""
-        q_in = self.inputs.Q_in
-        return min(self._stimulus(tau) - S_FULL, (q_in - self._flow(P)) / q_in)
+        return self._kernel_segment().stall(tau, P)
 
     def _record_peak(self, tau: float) -> None:
         s = self.state

@@ -2,21 +2,12 @@
 
 from __future__ import annotations
 
+from .kernel_loader import KERNEL
 
-def linear_urethra_flow(pressure: float, P_c: float, alpha: float) -> float:
-    """Outflow in m3/s: (P - P_c) / alpha while P > P_c, else 0 (Eq. 13).
-
-    ``pressure`` and ``P_c`` in Pa, ``alpha`` in Pa.s/m3.
-    """
-    if pressure <= P_c:
-        return 0.0
-    return open_urethra_flow(pressure, P_c, alpha)
-
-
-def open_urethra_flow(pressure: float, P_c: float, alpha: float) -> float:
-    """Eq. 13's flowing branch in m3/s, (P - P_c) / alpha, on both sides of P_c: the flow law
-    of a segment that ends where the flow stops (docs/model.md, decision 45)."""
-    return (pressure - P_c) / alpha
+# Eq. 13 is written once, in the segment kernel, which integrates it (physics/kernel.py):
+# linear_urethra_flow(P, P_c, alpha), and open_urethra_flow, its flowing branch.
+linear_urethra_flow = KERNEL.linear_urethra_flow
+open_urethra_flow = KERNEL.open_urethra_flow
 
 
 def leak_pressure(Q_in: float, P_c: float, alpha: float) -> float:
