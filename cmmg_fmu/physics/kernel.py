@@ -107,16 +107,17 @@ def brent(
         if fx == 0.0 or fabs(half) < tol:
             return x
         if fabs(step_prev) > tol and fabs(fx) < fabs(f_prev):
+            trial: cython.double = _INF  # an infinite step is refused: bisect
             if x_prev == x_far:  # two points: the secant
-                trial: cython.double = -fx * (x - x_prev) / (fx - f_prev)
+                trial = -fx * (x - x_prev) / (fx - f_prev)
             else:  # three points: inverse quadratic interpolation
                 slope_prev: cython.double = (f_prev - fx) / (x_prev - x)
                 slope_far: cython.double = (f_far - fx) / (x_far - x)
-                trial = (
-                    -fx
-                    * (f_far * slope_far - f_prev * slope_prev)
-                    / (slope_far * slope_prev * (f_far - f_prev))
-                )
+                # its denominator underflows to 0 with tiny values of f: C's x / 0 is
+                # infinite (or NaN), a step that the test below refuses, so is ours
+                denominator: cython.double = slope_far * slope_prev * (f_far - f_prev)
+                if denominator != 0.0:
+                    trial = -fx * (f_far * slope_far - f_prev * slope_prev) / denominator
             if 2.0 * fabs(trial) < min(fabs(step_prev), 3.0 * fabs(half) - tol):
                 step_prev, step = step, trial
             else:
@@ -212,6 +213,7 @@ class PressureLaw:
     lam_min: cython.double
     lam_max: cython.double
     n_layers: cython.int
+    collagen: tuple
     r = cython.declare(cython.double[3])
     a = cython.declare(cython.double[3])
     scale = cython.declare(cython.double[3])
@@ -229,7 +231,7 @@ class PressureLaw:
         self.lam_Rm, self.lam_min, self.lam_max = lam_Rm, lam_min, lam_max
         if len(collagen) > 3:
             raise ValueError(f"{len(collagen)} collagen layers: the law holds at most 3")
-        self.n_layers = len(collagen)
+        self.n_layers, self.collagen = len(collagen), tuple(collagen)
         n: cython.int = 0
         for i, (r, a, pieces, scale) in enumerate(collagen):
             self.r[i], self.a[i], self.scale[i] = r, a, scale
@@ -241,6 +243,11 @@ class PressureLaw:
 
     def __call__(self, lam: float, S: float) -> float:
         return self.pressure(lam, S)
+
+    def arguments(self) -> tuple:
+        """The constructor's arguments (to build the same law on the other path)."""
+        return (self.R_0, self.geometry0, self.k_nc, self.factor, self.folding, self.collagen,
+                self.m_smc, self.k_act, self.lam_Rm, self.lam_min, self.lam_max)  # fmt: skip
 
     @cython.ccall
     def stretch(self, V: cython.double) -> cython.double:
@@ -518,6 +525,13 @@ class Segment:
         if self.flow == _OPEN_FLOW:
             return open_urethra_flow(P, self.P_c, self.alpha)
         return self.linear_flow(P)
+
+    def arguments(self) -> tuple:
+        """The constructor's arguments, the law's as its ``arguments()`` (to build the same
+        segment on the other path)."""
+        return (self.law.arguments(), self.scale, self.q_in, self.P_c, self.alpha, self.flow,
+                self.stimulus_kind, self.k_m1, self.k_m2, self.tau_crit, self.S_crit, self.S_ext,
+                self.event_kinds(), self.q_crit, self.target)  # fmt: skip
 
     def event_kinds(self) -> tuple:
         """The kinds of the segment's events, in order (FLOW_START, ...)."""

@@ -19,7 +19,7 @@ from types import ModuleType
 PURE_ENV = "CMMG_PURE_PYTHON"
 
 
-def _source_module(name: str) -> ModuleType:
+def source_module(name: str) -> ModuleType:
     """kernel.py itself, loaded as the module ``name`` whatever is built beside it."""
     path = Path(__file__).with_name("kernel.py")
     spec = importlib.util.spec_from_file_location(name, path)
@@ -35,12 +35,12 @@ def load() -> ModuleType:
     if name in sys.modules:
         return sys.modules[name]
     if os.environ.get(PURE_ENV) == "1":
-        return _source_module(name)
+        return source_module(name)
     try:
         from . import kernel
     except ImportError as err:  # a built module for another interpreter, say
         sys.modules.pop(name, None)
-        module, reason = _source_module(name), f"{type(err).__name__}: {err}"
+        module, reason = source_module(name), f"{type(err).__name__}: {err}"
     else:
         if kernel.COMPILED:
             return kernel
