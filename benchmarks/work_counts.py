@@ -1,6 +1,7 @@
 """The work of a G&R run, counted rather than timed (docs/model.md, decisions 44 and 45): the
 void episodes the reference coupling runs as probes and how many it keeps as the real void,
-and the RK45 step attempts of each kind of ODE segment, with the rejected ones.
+and the RK45 step attempts of each kind of ODE segment, with the rejected ones (the segment
+kernel's counters, the same on its compiled and pure-Python paths).
 
 python benchmarks/work_counts.py [--scenario boo_gf1]
 
@@ -18,7 +19,7 @@ from pathlib import Path
 
 from cmmg_fmu import scenario
 from cmmg_fmu.gr import coupling, master
-from cmmg_fmu.physics import dopri
+from cmmg_fmu.physics.kernel_loader import KERNEL
 from cmmg_fmu.physics.micturition import CONTRACTION, LEAKING, RELAXATION, VOIDING, Micturition
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,35 +35,51 @@ def segment_kind(state) -> str:
     return {RELAXATION: "relaxation", LEAKING: "draining to the leak"}.get(state.phase, "other")
 
 
+def kernel_segment_kind(segment) -> str:
+    """``segment_kind`` read from the kernel's segment (a relaxation is integrated later
+    than it is built: decision 46)."""
+    kinds = segment.event_kinds()
+    if segment.flow == KERNEL.NO_FLOW:
+        return "contraction"
+    if segment.flow == KERNEL.OPEN_FLOW:
+        if KERNEL.PEAK in kinds:
+            return "voiding, to the flow peak"
+        return "voiding, to Q_crit" if KERNEL.Q_CRIT in kinds else "voiding, to flow stop"
+    if KERNEL.LEAK_SETTLED in kinds:
+        return "draining to the leak"
+    return "relaxation" if not kinds else "other"
+
+
 def count(name: str) -> tuple[dict, Counter, Counter, Counter]:
-    """Probe counts, and per segment kind: segments, step attempts, rejected attempts."""
+    """Probe counts, and per segment kind: segments, step attempts, rejected attempts (the
+    kernel's counters)."""
     segments, attempts, rejected = Counter(), Counter(), Counter()
-    current, probes = [""], {}
-    build, attempt, go = Micturition._ode_segment, dopri._Stepper._try, coupling.ReferenceRun.go
+    probes = {}
+    build, solve, go = Micturition._ode_segment, KERNEL.solve, coupling.ReferenceRun.go
 
     def counted_segment(self):
-        current[0] = segment_kind(self.state)
-        segments[current[0]] += 1
+        segments[segment_kind(self.state)] += 1
         return build(self)
 
-    def counted_attempt(self, h):
-        y, f, error_norm = attempt(self, h)
-        attempts[current[0]] += 1
-        rejected[current[0]] += not error_norm < 1.0
-        return y, f, error_norm
+    def counted_solve(segment, *args):
+        sol = solve(segment, *args)
+        kind = kernel_segment_kind(segment)
+        attempts[kind] += sol.attempts
+        rejected[kind] += sol.rejected
+        return sol
 
     def counted_go(self):
         result = go(self)
         probes.update(probes=self.probes, kept=self.kept)
         return result
 
-    Micturition._ode_segment, dopri._Stepper._try = counted_segment, counted_attempt
+    Micturition._ode_segment, KERNEL.solve = counted_segment, counted_solve
     coupling.ReferenceRun.go = counted_go
     try:
         sc = scenario.load(ROOT / "scenarios" / f"{name}.toml")
         result = master.run(sc, None, host="in-process")
     finally:
-        Micturition._ode_segment, dopri._Stepper._try = build, attempt
+        Micturition._ode_segment, KERNEL.solve = build, solve
         coupling.ReferenceRun.go = go
     probes["voids"] = sum(row["phase"] == "void" for row in result.rows)
     return probes, segments, attempts, rejected

@@ -4,12 +4,14 @@ reproduces, and against exact solutions."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
 from scipy.integrate import solve_ivp
 
 from cmmg_fmu.parameters import bladder_from_values, get, inputs_from_values, settings_from_values
 from cmmg_fmu.physics import dopri, micturition
+from cmmg_fmu.physics.kernel_loader import KERNEL
 from cmmg_fmu.physics.micturition import Micturition
 
 
@@ -70,11 +72,18 @@ def _sham_void() -> dict:
 def test_sham_void_metrics_match_the_cycle_on_scipy_solve_ivp(monkeypatch):
     ours = _sham_void()
 
-    def scipy_solve(fun, t_span, y0, rtol, atol, events=()):
-        return solve_ivp(fun, t_span, y0, method="RK45", rtol=rtol, atol=atol,
-                         events=list(events) or None, dense_output=True)  # fmt: skip
+    def scipy_solve(segment, t0, t1, y0, y1, rtol, atol):
+        """The segment kernel's solve on scipy's solve_ivp, with the segment's right-hand
+        side and event functions."""
+        events = segment.event_functions()
+        sol = solve_ivp(segment.rhs, (t0, t1), [y0, y1], method="RK45", rtol=rtol, atol=atol,
+                        events=events or None, dense_output=True)  # fmt: skip
+        hits = [(ts[0], i) for i, ts in enumerate(sol.t_events or []) if len(ts)]
+        t_event, event = min(hits) if hits else (math.nan, -1)
+        return SimpleNamespace(status=sol.status, message=sol.message, event=event,
+                               t_event=float(t_event), sol=sol.sol)  # fmt: skip
 
-    monkeypatch.setattr(micturition.dopri, "solve", scipy_solve)
+    monkeypatch.setattr(KERNEL, "solve", scipy_solve)
     ref = _sham_void()
     # The flow-peak event is a central difference of P (h = 1e-6 lambda), which turns
     # rounding-level differences into ~1e-10 relative ones; 1e-8 is the integrator's rtol.
@@ -90,35 +99,35 @@ def test_segments_run_to_eq_13s_kink_without_rejected_steps(monkeypatch):
     segment, ~20 tries in its contraction), and the contraction's volume is V_0 + Q_in tau
     exactly along the dense output (analytic: no flow)."""
     v = get("sham").values()
-    tries: list[tuple[tuple, float]] = []
+    tries: dict = {}
     contraction: list = []
-    current = [None]  # the key of the segment being built
-    build, attempt = Micturition._ode_segment, dopri._Stepper._try
+    build, solve = Micturition._ode_segment, KERNEL.solve
 
     def segment(self):
         s = self.state
-        current[0] = (s.phase, s.peak_found, math.isnan(s.tau_crit))
         seg = build(self)
         if s.phase == micturition.CONTRACTION:
             contraction.append((seg, s.V0, self.inputs.Q_in))
         return seg
 
-    def try_step(self, h):
-        y, f, error_norm = attempt(self, h)
-        tries.append((current[0], error_norm))
-        return y, f, error_norm
+    def counted_solve(kernel_segment, *args):
+        sol = solve(kernel_segment, *args)
+        key = (kernel_segment.flow, kernel_segment.event_kinds())
+        attempts, rejected = tries.get(key, (0, 0))
+        tries[key] = (attempts + sol.attempts, rejected + sol.rejected)
+        return sol
 
     monkeypatch.setattr(Micturition, "_ode_segment", segment)
-    monkeypatch.setattr(dopri._Stepper, "_try", try_step)
+    monkeypatch.setattr(KERNEL, "solve", counted_solve)
     cycle = Micturition(
         bladder_from_values(v), inputs_from_values(v), settings_from_values(v), V_start=v["V_start"]
     )
     cycle.advance(87000.0)
     assert cycle.state.cycle_count == 1
-    last_segment = (micturition.VOIDING, True, False)  # after the peak and Q_crit
-    for key in ((micturition.CONTRACTION, False, True), last_segment):
-        errors = [e for k, e in tries if k == key]
-        assert errors and all(e < 1.0 for e in errors), key
+    last_segment = (KERNEL.OPEN_FLOW, (KERNEL.FLOW_STOP,))  # after the peak and Q_crit
+    for key in ((KERNEL.NO_FLOW, (KERNEL.FLOW_START,)), last_segment):
+        attempts, rejected = tries[key]
+        assert attempts > 0 and rejected == 0, key
     ((seg, V0, q_in),) = contraction
     for x in (0.0, 0.3, 0.7, 1.0):
         tau = seg.tau0 + x * (seg.tau_stop - seg.tau0)

@@ -233,13 +233,13 @@ def _rows(name: str, days: float, pure: bool) -> list:
 
 
 @needs_compiled
-@pytest.mark.parametrize(("name", "days"), [("sham", 1.0), ("boo_gf1", 6.0)])
+@pytest.mark.parametrize(("name", "days"), [("sham", 3.0), ("boo_gf1", 6.0)])
 def test_rows_are_the_same_to_the_bit_on_both_paths(name, days):
-    """A sham void and a boo_gf1 window (the sham days, the obstruction's first 6 days with
+    """Sham voids and a boo_gf1 window (the sham days, the obstruction's first 6 days with
     the reference coupling's probes), in-process, row by row, every value's repr."""
     compiled = _rows(name, days, pure=False)
     pure = _rows(name, days, pure=True)
-    assert len(compiled) > 3
+    assert len(compiled) >= 3
     for i, (a, b) in enumerate(zip(compiled, pure, strict=True)):
         assert a == b, i
 
