@@ -207,7 +207,7 @@ def test_a_relaxation_is_integrated_by_the_step_that_enters_it(monkeypatch):
     read. So a step that ends at the flow stop, and reads of the cycle's state there,
     integrate nothing more, and an RK45 failure in the relaxation fails the doStep that
     enters it (fmi2Error naming the phase)."""
-    from cmmg_fmu.physics import dopri
+    from cmmg_fmu.physics.kernel_loader import KERNEL
 
     host = InProcessHost()
     host.start({})
@@ -217,11 +217,11 @@ def test_a_relaxation_is_integrated_by_the_step_that_enters_it(monkeypatch):
     assert host.get_int("phase") == 3  # the flow has just stopped: relaxation
     solves = []
 
-    def failing_solve(fun, t_span, y0, rtol, atol, events=()):
-        solves.append(len(events))
-        return dopri.Result(-1, "injected failure", [], None, y0, 0)
+    def failing_solve(segment, t0, t1, y0, y1, rtol, atol):
+        solves.append(len(segment.event_kinds()))
+        return KERNEL.Solution(-1, "injected failure", -1, math.nan, None, (y0, y1), 0, 0, 0)
 
-    monkeypatch.setattr(dopri, "solve", failing_solve)
+    monkeypatch.setattr(KERNEL, "solve", failing_solve)
     t_next = host.get(["t_next_event"])["t_next_event"]  # read at the relaxation's start
     assert host.get_int("phase") == 3 and host.get_int("cycle_count") == 1
     assert solves == [] and t_next > host.t

@@ -550,7 +550,7 @@ class Segment:
             functions.append(fun)
         return functions
 
-    def rhs(self, tau: float, y: list) -> list:
+    def rhs(self, tau: float, y) -> list:
         """dy/dt as a list (what dopri.solve calls): Micturition's right-hand side."""
         if self.flow == _NO_FLOW:
             return [self.q_in / self.scale, 0.0]
