@@ -196,18 +196,29 @@ _STATE_FIELDS = tuple(f.name for f in fields(CycleState))
 
 
 def passive_volume_at(b: Bladder, V: float, P: float) -> float | None:
-    """First volume >= V [m3] at which the passive pressure reaches P [Pa], or None."""
+    """First volume >= V [m3] at which the passive pressure reaches P [Pa], or None. The
+    passive pressure is the kernel's law at S = 0 (``Bladder.passive_pressure`` to the bit)."""
     lam = b.stretch(V)
-    if b.passive_pressure(lam) >= P:
+    law = b.pressure_function()
+    if law(lam, 0.0) >= P:
         return V
     lo = lam
     while lo < 50.0:
         hi = lo * 1.02 + 1e-3
-        if b.passive_pressure(hi) >= P:
-            root = KERNEL.brentq(lambda x: b.passive_pressure(x) - P, lo, hi, xtol=1e-14)
+        if law(hi, 0.0) >= P:
+            root = KERNEL.brentq(lambda x: law(x, 0.0) - P, lo, hi, xtol=1e-14)
             return b.volume(root)
         lo = hi
     return None
+
+
+_METRICS = tuple(f.name for f in fields(VoidMetrics))
+
+
+def _plain(m: VoidMetrics) -> dict:
+    """``asdict(m)`` for its flat fields of numbers, without asdict's generic recursion (a
+    void's metrics are recorded at every probe of the reference coupling)."""
+    return {name: getattr(m, name) for name in _METRICS}
 
 
 def begin_episode(s: CycleState, b: Bladder) -> None:
@@ -232,7 +243,7 @@ def record_void(s: CycleState, b: Bladder, tau: float) -> None:
     volume = s.V_out0 - s.V_out_trigger
     duration = tau - s.tau_flow_start
     t_q = s.tau_Q_max - s.tau_flow_start if math.isfinite(s.tau_Q_max) else 0.0
-    s.last = asdict(
+    s.last = _plain(
         VoidMetrics(
             volume=volume,
             residual=s.V0,
