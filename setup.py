@@ -64,7 +64,10 @@ def _extensions():
         extra_compile_args=build.COMPILE_ARGS,
     )
     try:
-        return cythonize([kernel], compiler_directives=build.DIRECTIVES, quiet=True)
+        # the C file goes to build/, not into the package (and so not into the wheel)
+        return cythonize(
+            [kernel], compiler_directives=build.DIRECTIVES, build_dir="build/cython", quiet=True
+        )
     except Exception as err:  # noqa: BLE001 (Cython's CompileError)
         print(f"the kernel cannot be translated to C, the pure-Python one runs: {err}")
         return []

@@ -373,7 +373,7 @@ class CycleBase:
         """
         b = self.bladder
         lam = b.lambda_Rm * (b.lambda_m_h - self.settings.leak_exit_margin)
-        return b.pressure(lam, 1.0) > self.inputs.P_c
+        return b.pressure_function()(lam, 1.0) > self.inputs.P_c  # Bladder.pressure, in C
 
     def get_state(self) -> dict:
         """The whole state as plain data (JSON-serialisable)."""
@@ -470,7 +470,8 @@ class Micturition(CycleBase):
         return linear_urethra_flow(P, self.inputs.P_c, self.inputs.alpha)
 
     def _pressure(self, tau: float, V: float) -> float:
-        return self.bladder.pressure(self.bladder.stretch(V), self._stimulus(tau))
+        b = self.bladder
+        return b.pressure_function()(b.stretch(V), self._stimulus(tau))  # Bladder.pressure
 
     def _pressure_rate(self, tau: float, V: float) -> float:
         """dP/dt in Pa/s along the trajectory; its zero during flow is the flow peak."""
