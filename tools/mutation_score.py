@@ -113,6 +113,9 @@ def _env(scratch: Path) -> dict:
     env = dict(os.environ)
     # the mutated copy only: the worktree on PYTHONPATH would let tests import the original
     env["PYTHONPATH"] = str(scratch / "mutants")
+    # the mutants are edits of the Python source: a compiled kernel beside kernel.py would run
+    # instead of a mutated kernel.py (docs/model.md, decision 47)
+    env["CMMG_PURE_PYTHON"] = "1"
     return env
 
 
