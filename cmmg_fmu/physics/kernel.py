@@ -196,6 +196,7 @@ def linear_urethra_flow(pressure: cython.double, P_c: cython.double,
 # ----------------------------------------------------------------------------- pressure
 
 
+@cython.final
 @cython.cclass
 class PressureLaw:
     """P(lam, S) in Pa (Eqs. 23 and 25) with a bladder's constants bound: ``Bladder.pressure``
@@ -372,6 +373,7 @@ _SQRT_N = cython.declare(cython.double, 2.0**0.5)  # dopri._rms: len(x) ** 0.5, 
 _TOL = cython.declare(cython.double, 4 * _EPS)  # solve_ivp's event tolerance
 
 
+@cython.final
 @cython.cclass
 class _Tableau:
     """The tableau as C arrays: a[6][5] (stage i's row), b, e, c, p[7][4] (dense output)."""
@@ -402,6 +404,7 @@ def _rms2(u: cython.double, v: cython.double) -> cython.double:
     return sqrt(0.0 + u * u + v * v) / _SQRT_N
 
 
+@cython.final
 @cython.cclass
 class Segment:
     """One segment of the cycle: y = (V, outflow since the origin) / V_0 against local time.
@@ -426,6 +429,7 @@ class Segment:
     target: cython.double
     n_events: cython.int
     events = cython.declare(cython.int[6])
+    directions = cython.declare(cython.int[6])  # of the events' zero crossings
     # the last pressure evaluated: events are evaluated where the step's last stage was
     last_tau: cython.double
     last_V: cython.double
@@ -439,7 +443,7 @@ class Segment:
         self.S_ext, self.q_crit, self.target = S_ext, q_crit, target
         self.n_events = len(events)
         for i, kind in enumerate(events):
-            self.events[i] = kind
+            self.events[i], self.directions[i] = kind, DIRECTIONS[kind]
         self.last_tau, self.last_V, self.last_P = math.nan, math.nan, 0.0
 
     @cython.ccall
@@ -558,6 +562,7 @@ class Segment:
         return [(self.q_in - Q) / self.scale, Q / self.scale]
 
 
+@cython.final
 @cython.cclass
 class DenseOutput:
     """The piecewise quartic dense output of a segment; at a step boundary the earlier step
@@ -595,6 +600,7 @@ class DenseOutput:
         return h * (q0 * x + q1 * x2 + q2 * x3 + q3 * x4) + y0
 
 
+@cython.final
 @cython.cclass
 class Solution:
     """``status`` 0 (reached the bound), 1 (event number ``event`` at ``t_event``) or -1
@@ -617,6 +623,7 @@ class Solution:
         self.attempts, self.rejected = attempts, rejected
 
 
+@cython.final
 @cython.cclass
 class _Stepper:
     """RK45 of dopri._Stepper on the two states of a Segment, in C arrays."""
@@ -851,7 +858,7 @@ def solve(
         root: cython.int = -1
         for i in range(n):
             g_new[i] = seg.event(i, t, st.y[0])
-            d: cython.int = DIRECTIONS[seg.events[i]]
+            d: cython.int = seg.directions[i]
             a: cython.double = g[i]
             b: cython.double = g_new[i]
             if (d >= 0 and a <= 0 <= b) or (d <= 0 and a >= 0 >= b):

@@ -25,7 +25,7 @@ floating-point resolution, which coarsens as a G&R run goes on for months).
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field, fields
 
 from .constitutive import stimulus_decay, stimulus_ramp
 from .kernel_loader import KERNEL
@@ -146,6 +146,15 @@ class VoidMetrics:
     BCI_class: int = 0  # 0 weak, 1 normal, 2 strong
 
 
+_METRICS = tuple(f.name for f in fields(VoidMetrics))
+
+
+def _plain(m: VoidMetrics) -> dict:
+    """``asdict(m)`` for its flat fields of numbers, without asdict's generic recursion (a
+    void's metrics are recorded at every probe of the reference coupling)."""
+    return {name: getattr(m, name) for name in _METRICS}
+
+
 @dataclass
 class CycleState:
     """All the state of the cycle: plain numbers, so it serialises to JSON.
@@ -177,7 +186,7 @@ class CycleState:
     tau_Q_max: float = math.nan  # local time of Q_max in the episode
     P_Q_max: float = 0.0  # pressure at Q_max
     onset: dict = field(default_factory=dict)
-    last: dict = field(default_factory=lambda: asdict(VoidMetrics()))
+    last: dict = field(default_factory=lambda: _plain(VoidMetrics()))
 
     def to_dict(self) -> dict:
         """A copy as plain data (what ``asdict`` gives, without its generic recursion: the
@@ -210,15 +219,6 @@ def passive_volume_at(b: Bladder, V: float, P: float) -> float | None:
             return b.volume(root)
         lo = hi
     return None
-
-
-_METRICS = tuple(f.name for f in fields(VoidMetrics))
-
-
-def _plain(m: VoidMetrics) -> dict:
-    """``asdict(m)`` for its flat fields of numbers, without asdict's generic recursion (a
-    void's metrics are recorded at every probe of the reference coupling)."""
-    return {name: getattr(m, name) for name in _METRICS}
 
 
 def begin_episode(s: CycleState, b: Bladder) -> None:
