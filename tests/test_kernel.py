@@ -20,9 +20,12 @@ from fresh_interpreter import engine_run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from cmmg_fmu.cosim import fmu_cache
 from cmmg_fmu.parameters import bladder_from_values, get, inputs_from_values, settings_from_values
 from cmmg_fmu.physics import dopri, kernel_loader
 from cmmg_fmu.physics.micturition import Micturition
+from fmu_build.build import find_compiler
+from fmu_build.kernel import compile_kernel
 
 ROOT = Path(__file__).resolve().parents[1]
 KERNEL = kernel_loader.KERNEL
@@ -271,3 +274,36 @@ def test_an_fmu_forced_onto_the_pure_path_runs_the_same_in_a_fresh_process(
     assert provenance["files"][f"{package}.physics.kernel"].endswith("kernel.py")
     pure = engine_run("simulate-all", outlet_fmus, *names, cwd=tmp_path)
     assert pure["runs"] == compiled["runs"]
+
+
+# ----------------------------------------------------------------------------- build
+
+
+def test_the_fmu_cache_key_covers_the_kernel_and_the_compiler(monkeypatch):
+    names = {p.name for p in fmu_cache._sources()}
+    assert {"kernel.py", "kernel_loader.py"} <= names  # physics/ and fmu_build/kernel.py
+    before = fmu_cache.digest()
+    monkeypatch.setenv("CC", "/bin/true")  # another "compiler", another --version line
+    assert fmu_cache.digest() != before
+
+
+def _package_copy(where: Path) -> Path:
+    package = where / "cmmg_fmu_copy"
+    shutil.copytree(ROOT / "cmmg_fmu", package, ignore=shutil.ignore_patterns("*.so", "*.c"))
+    return package
+
+
+def test_a_kernel_that_cannot_be_compiled_leaves_the_source(tmp_path, caplog):
+    package = _package_copy(tmp_path)
+    assert compile_kernel(package, "/bin/false", tmp_path / "cache") is None
+    assert not list((package / "physics").glob("kernel*.so"))
+    assert "ships the pure-Python kernel" in caplog.text
+
+
+def test_the_kernel_is_compiled_once_for_every_fmu_build(tmp_path):
+    cache = fmu_cache.cache_root() / "kernel"
+    first = compile_kernel(_package_copy(tmp_path / "a"), find_compiler(), cache)
+    (built,) = [p for p in cache.glob("*/kernel*.so") if p.read_bytes() == first.read_bytes()]
+    stamp = built.stat().st_mtime_ns
+    second = compile_kernel(_package_copy(tmp_path / "b"), find_compiler(), cache)
+    assert second.read_bytes() == first.read_bytes() and built.stat().st_mtime_ns == stamp
