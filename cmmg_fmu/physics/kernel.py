@@ -12,8 +12,10 @@ it replaces.
 It holds:
 
 - ``brentq``, Brent's method (Brent 1973, Algorithms for Minimization without Derivatives,
-  ch. 4): bisection guarded inverse quadratic interpolation, with scipy.optimize.brentq's
-  stopping rule and defaults, so the roots are scipy's (decision 49);
+  ch. 4): bisection guarding secant and inverse quadratic interpolation steps, with
+  scipy.optimize.brentq's stopping rule and defaults, so the roots are scipy's (decision 49);
+- Eq. 12's stimulus and Eq. 13's flow, written here once (constitutive.py and urethra.py
+  take them from here);
 - ``PressureLaw``, Eqs. 8-11 and 23-25 with a bladder's constants bound (the values of
   ``Bladder.pressure`` to the bit);
 - ``Segment``, the ODE of one segment of the cycle: stretch, Eq. 12's stimulus, the phase's
@@ -334,7 +336,8 @@ _STALLED = cython.declare(cython.int, STALLED)
 S_FULL = 0.999  # micturition.S_FULL: the stall test of a fully activated void
 _S_FULL = cython.declare(cython.double, S_FULL)
 
-# Dormand-Prince 5(4) (dopri.py has the same tableau, used by its generic solver).
+# The Dormand-Prince 5(4) tableau (Dormand & Prince 1980; dense output Shampine 1986),
+# which dopri.py's generic solver takes from here.
 _C = (0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0)
 _A = (
     (),
