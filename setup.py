@@ -43,6 +43,16 @@ class OptionalBuildExt(build_ext):
             super().run()
         except Exception as err:  # noqa: BLE001 (no compiler, no Python headers, ...)
             self.warn(f"the compiled kernel is not built, the pure-Python one runs: {err}")
+            return
+        # the kernel_loader runs a built kernel only beside the source it was built from
+        build = _kernel_build()
+        source = ROOT / "cmmg_fmu" / build.SOURCE
+        places = [Path(self.build_lib) / "cmmg_fmu" / "physics"]
+        if self.inplace:
+            places.append(source.parent)
+        for place in places:
+            if list(place.glob("kernel.*.so")) or list(place.glob("kernel.*.pyd")):
+                build.write_digest(source, place)
 
     def build_extension(self, ext):
         try:

@@ -32,6 +32,15 @@ DIRECTIVES = {"language_level": 3, "cpow": True, "embedsignature": True}
 COMPILE_ARGS = ["-O2", "-ffp-contract=off", "-fno-builtin-pow", "-fno-fast-math"]
 #: The module's name inside the binary, wherever it is shipped.
 MODULE = "cmmg_fmu.physics.kernel"
+#: Written beside the built module: the SHA-256 of the kernel.py it is built from, which
+#: physics/kernel_loader.py compares with the source beside it (a stale build is not run).
+DIGEST_FILE = "kernel.sha256"
+
+
+def write_digest(source: Path, directory: Path) -> None:
+    """Record in ``directory`` that its built kernel is built from ``source``."""
+    digest = hashlib.sha256(source.read_bytes()).hexdigest()
+    (directory / DIGEST_FILE).write_text(digest + "\n")
 
 
 def cython_c_source(source: Path, module: str, out_dir: Path) -> Path:
@@ -102,6 +111,7 @@ def compile_kernel(package: Path, compiler: str, cache: Path) -> Path | None:
             _build(source, compiler, built)
         target = source.with_name(name)
         shutil.copy2(built, target)
+        write_digest(source, target.parent)
     except Exception as err:  # noqa: BLE001 (Cython's CompileError, OSError, ...): optional
         log.warning("the FMU ships the pure-Python kernel: compiling it failed (%s)", err)
         return None

@@ -214,6 +214,19 @@ def test_without_a_built_kernel_the_source_runs_and_says_so_once(tmp_path):
     assert "pure-Python kernel (it is not built)" in out.stderr
 
 
+@needs_compiled
+def test_a_build_older_than_the_source_is_not_run(tmp_path):
+    """An edit of kernel.py without a rebuild runs the edit (the source), not the build."""
+    copy = tmp_path / "cmmg_fmu"
+    shutil.copytree(ROOT / "cmmg_fmu", copy)
+    assert _python(PROBE, cwd=tmp_path, path=tmp_path).stdout.split()[0] == "True"
+    source = copy / "physics" / "kernel.py"
+    source.write_text(source.read_text() + "\n# an edit\n")
+    out = _python(PROBE, cwd=tmp_path, path=tmp_path)
+    assert out.stdout.split()[0] == "False"
+    assert "not built from kernel.py as it is" in out.stderr
+
+
 # ----------------------------------------------------------------------------- rows
 
 ROWS = """
