@@ -169,7 +169,7 @@ def _stage(script: Path, stage: Path) -> Path:
 def _copy_package(package: Path) -> None:
     """Copy ``PACKAGE_SUBSET`` of cmmg_fmu to ``package`` (a new directory)."""
     package.mkdir()
-    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.c")  # kernel: build()
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "*.so", "*.c")  # compile_kernel
     for item in PACKAGE_SUBSET:
         source = PACKAGE_DIR / item
         if source.is_dir():
