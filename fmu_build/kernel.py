@@ -90,8 +90,12 @@ def _build(source: Path, compiler: str, target: Path) -> None:
         if result.returncode != 0:
             raise RuntimeError(f"{' '.join(command)}\n{result.stderr.strip()}")
         target.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(partial, target.with_suffix(".partial"))
-        os.replace(target.with_suffix(".partial"), target)  # atomic: concurrent builds
+        # a name of its own, then an atomic rename: concurrent builds (xdist workers, two
+        # commands) each move a whole module into place
+        fd, mine = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent)
+        os.close(fd)
+        shutil.copy2(partial, mine)
+        os.replace(mine, target)
 
 
 def compile_kernel(package: Path, compiler: str, cache: Path) -> Path | None:
