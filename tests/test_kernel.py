@@ -108,6 +108,17 @@ def test_the_compiled_pressure_law_is_the_source_to_the_bit():
             assert compiled.stretch(V) == source.stretch(V) == b.stretch(V), V
 
 
+def test_two_laws_keep_their_own_constants_on_both_paths():
+    """Run as Python, a cclass's C arrays would be shared by its instances (Cython's pure
+    mode declares them on the class): each law must keep its bladder's layers."""
+    sham, remodelled = _bladders()
+    for path in PATHS:
+        laws = [path.PressureLaw(*b.pressure_function().arguments()) for b in (sham, remodelled)]
+        for law, b in zip(laws, (sham, remodelled), strict=True):
+            assert law(2.4, 0.5) == b.pressure(2.4, 0.5), path.__name__
+    assert sham.pressure(2.4, 0.5) != remodelled.pressure(2.4, 0.5)
+
+
 def _recorded_segments() -> list:
     """Every ODE segment of a sham cycle and of an obstructed one (with an hourly drain to a
     leak), as the kernel's Segment, its origin and tolerances."""

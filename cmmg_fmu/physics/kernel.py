@@ -37,6 +37,14 @@ _INF = cython.declare(cython.double, math.inf)
 _FOUR_PI = cython.declare(cython.double, 4.0 * math.pi)  # membrane.radius_from_volume
 _THIRD = cython.declare(cython.double, 1.0 / 3.0)
 
+
+def _own_arrays(obj, **sizes) -> None:
+    """Run as Python, a cclass's C array attributes are attributes of the class, shared by
+    all its instances: give ``obj`` lists of its own (compiled, each instance has its
+    arrays, and this is not called)."""
+    for name, n in sizes.items():
+        setattr(obj, name, [0.0] * n)
+
 # ----------------------------------------------------------------------------- Brent
 
 
@@ -228,6 +236,8 @@ class PressureLaw:
 
     def __init__(self, R_0, geometry0, k_nc, factor, folding, collagen, m_smc, k_act,
                  lam_Rm, lam_min, lam_max):  # fmt: skip
+        if not cython.compiled:
+            _own_arrays(self, r=3, a=3, scale=3, first=4, lo=6, hi=6, p=6, q=6)
         self.R_0, self.geometry0, self.k_nc, self.factor = R_0, geometry0, k_nc, factor
         self.folding = folding
         self.m_smc, self.k_act = m_smc, k_act
@@ -388,6 +398,8 @@ class _Tableau:
     p = cython.declare(cython.double[28])
 
     def __init__(self):
+        if not cython.compiled:
+            _own_arrays(self, a=30, b=6, e=7, c=6, p=28)
         for i in range(6):
             self.c[i], self.b[i] = _C[i], _B[i]
             for j in range(len(_A[i])):
@@ -440,6 +452,8 @@ class Segment:
 
     def __init__(self, law, scale, q_in, P_c, alpha, flow, stimulus, k_m1, k_m2, tau_crit,
                  S_crit, S_ext, events=(), q_crit=0.0, target=0.0):  # fmt: skip
+        if not cython.compiled:
+            _own_arrays(self, events=6, directions=6)
         self.law, self.scale, self.q_in, self.P_c, self.alpha = law, scale, q_in, P_c, alpha
         self.flow, self.stimulus_kind = flow, stimulus
         self.k_m1, self.k_m2, self.tau_crit, self.S_crit = k_m1, k_m2, tau_crit, S_crit
@@ -649,6 +663,8 @@ class _Stepper:
     K = cython.declare(cython.double[14])  # K[7 * component + stage]
 
     def __init__(self, seg, t0, y0, y1, t_bound, rtol, atol):
+        if not cython.compiled:
+            _own_arrays(self, y=2, y_old=2, f=2, y_new=2, f_new=2, K=14)
         self.seg, self.t, self.t_bound, self.rtol, self.atol = seg, t0, t_bound, rtol, atol
         self.y[0], self.y[1] = y0, y1
         self.nfev, self.attempts, self.rejected = 2, 0, 0
@@ -835,8 +851,11 @@ def solve(
     data: list = []
     dense: DenseOutput = DenseOutput(ts, data)
     n: cython.int = seg.n_events
-    g = cython.declare(cython.double[6])
-    g_new = cython.declare(cython.double[6])
+    g = cython.declare(cython.double[6])  # the events' values at the last step's start
+    g_new = cython.declare(cython.double[6])  # and end
+    if not cython.compiled:
+        g = [0.0] * 6
+        g_new = [0.0] * 6
     i: cython.int
     for i in range(n):
         g[i] = seg.event(i, t0, y0)
