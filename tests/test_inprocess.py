@@ -9,6 +9,7 @@ import pytest
 from fmpy.fmi1 import FMICallException
 
 from cmmg_fmu import scenario
+from cmmg_fmu.cosim.host import FMUHost
 from cmmg_fmu.cosim.inprocess import InProcessHost
 from cmmg_fmu.gr import master
 
@@ -44,3 +45,48 @@ def test_unknown_host_kind_is_refused():
     sc = scenario.load(ROOT / "scenarios" / "sham.toml")
     with pytest.raises(ValueError, match="'in process'"):
         master.run(sc, None, host="in process")
+
+
+def _fresh_discrete(host) -> dict:
+    """Every Integer and Boolean output read on its own, past the host's held values."""
+    kinds = {"Integer": host._get_ints, "Boolean": host._get_bools}
+    names = host._held._kind
+    vr = host.vr if isinstance(host, FMUHost) else host._vr
+    return {name: kinds[kind]([vr[name]])[0] for name, kind in names.items()}
+
+
+def _held_discrete(host) -> dict:
+    get = {"Integer": host.get_int, "Boolean": host.get_bool}
+    return {name: get[kind](name) for name, kind in host._held._kind.items()}
+
+
+@pytest.mark.parametrize("kind", ["in-process", "fmu"])
+def test_held_outputs_are_the_fmus_after_every_change(kind, bladder_fmu):
+    # the master reads phase, cycle_count and armed once per state of the FMU (one call per
+    # type); after a step, a set and a restore the held values must be the FMU's own
+    host = InProcessHost() if kind == "in-process" else FMUHost(bladder_fmu)
+    try:
+        host.start({"Q_in": 2e-10})
+        assert set(host._held._kind) == {
+            "phase", "cycle_count", "armed", "can_void",
+            "last_void_class.BOOI", "last_void_class.BCI",
+        }  # fmt: skip
+        seen = []
+        for _ in range(400):  # through the first void, event to event
+            assert _held_discrete(host) == _fresh_discrete(host)
+            seen.append(host.get_int("phase"))
+            saved = host.save()
+            t_next = host.get(["t_next_event"])["t_next_event"]
+            host.step(min(max(t_next - host.t, 1e-6), 3600.0))
+            if host.get_int("cycle_count") == 1:
+                break
+            host.free_state(saved)
+        assert host.get_int("cycle_count") == 1 and set(seen) >= {0, 1, 2}
+        assert _held_discrete(host) == _fresh_discrete(host)
+        host.restore(saved)  # back to before the void's end
+        assert host.get_int("cycle_count") == 0 == _fresh_discrete(host)["cycle_count"]
+        host.free_state(saved)
+        host.set({"P_c": 1e6})  # applied at the next step: no flow, a failed contraction
+        assert _held_discrete(host) == _fresh_discrete(host)
+    finally:
+        host.close()

@@ -108,7 +108,6 @@ class CoupledHost:
         self._fmu_dir = fmu_dir
         self.P_open = math.nan
         self.Q_in = math.nan
-        self._ivr = [self.bladder.vr["phase"], self.bladder.vr["cycle_count"]]
         # Values set since the last step: the bladder applies them at its next doStep, which may
         # start an episode, so its phase and t_next_event are only known after a short step.
         self._pending = False
@@ -221,9 +220,8 @@ class CoupledHost:
             if self.urethra is None:
                 self._step_both(t_stop - self.bladder.t)
             else:
-                phase, _ = self.bladder.slave.getInteger(self._ivr)
-                self._coupled_step(phase, t_stop)
-                if self.bladder.slave.getInteger(self._ivr)[1] > count:
+                self._coupled_step(self.bladder.get_int("phase"), t_stop)
+                if self.bladder.get_int("cycle_count") > count:
                     return
             if self.bladder.t >= t_end - 4.0 * math.ulp(t_end):
                 return

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -39,6 +39,43 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+class HeldOutputs:
+    """An FMU's Integer and Boolean outputs, each type read in one call for all of its value
+    references at its first read after the FMU's state changed, and held until the next
+    change (a step, a set, a restore). A master reads ``phase``, ``cycle_count`` and
+    ``armed`` several times between two steps: each read was one FMI call of 10-12 us through
+    pythonfmu (30,866 fmi2GetInteger calls in a boo_gf1 run), where one call a step does."""
+
+    def __init__(self, outputs: Iterable[tuple[str, str, int]], readers: dict[str, Callable]):
+        """``outputs``: (name, type, value reference) of the outputs to hold; ``readers``:
+        type -> the function that reads a list of value references of that type."""
+        self._groups: dict[str, tuple[list[str], list[int]]] = {}
+        for name, kind, vr in outputs:
+            if kind in readers:
+                names, vrs = self._groups.setdefault(kind, ([], []))
+                names.append(name)
+                vrs.append(vr)
+        self._kind = {name: kind for kind, (names, _) in self._groups.items() for name in names}
+        self._readers = readers
+        self._held: dict[str, dict] = {}
+
+    def holds(self, name: str) -> bool:
+        return name in self._kind
+
+    def get(self, name: str):
+        kind = self._kind[name]
+        values = self._held.get(kind)
+        if values is None:
+            names, vrs = self._groups[kind]
+            values = dict(zip(names, self._readers[kind](vrs), strict=True))
+            self._held[kind] = values
+        return values[name]
+
+    def clear(self) -> None:
+        """Forget the held values: the FMU's state changes (or may have changed)."""
+        self._held.clear()
+
+
 class FMUHost:
     """One instantiated co-simulation FMU, reused for a whole run (fmpy users report crashes
     after thousands of instantiations: fmpy issues #110, #608)."""
@@ -47,6 +84,11 @@ class FMUHost:
         self.md = read_model_description(str(fmu_path))
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.type = {v.name: v.type for v in self.md.modelVariables}
+        self._held = HeldOutputs(
+            ((v.name, v.type, v.valueReference) for v in self.md.modelVariables
+             if v.causality == "output"),
+            {"Integer": self._get_ints, "Boolean": self._get_bools},
+        )  # fmt: skip
         remove_stale_extractions()
         self._unzip = extract(
             str(fmu_path), unzipdir=tempfile.mkdtemp(prefix=f"{EXTRACT_PREFIX}{os.getpid()}-")
@@ -77,6 +119,7 @@ class FMUHost:
     def start(self, values: dict[str, float | bool], start_time: float = 0.0) -> None:
         """Set parameters and inputs in initialisation mode and enter step mode."""
         self.failed = False
+        self._held.clear()
         with interrupts.held(), self._failing():  # initialisation is one unit: all or none
             self.slave.setupExperiment(startTime=start_time)
             self.slave.enterInitializationMode()
@@ -96,6 +139,7 @@ class FMUHost:
     def reset(self) -> None:
         """Return the instance to its state after instantiation (fmi2Reset), also from the
         error state, so that it can be started again."""
+        self._held.clear()
         with interrupts.held():
             self.slave.reset()
             self.t = 0.0
@@ -105,6 +149,7 @@ class FMUHost:
         """Set variables by name (Real and Boolean)."""
         reals = {k: v for k, v in values.items() if self.type[k] == "Real"}
         bools = {k: v for k, v in values.items() if self.type[k] == "Boolean"}
+        self._held.clear()
         with self._failing():
             if reals:
                 vrs = [self.vr[k] for k in reals]
@@ -119,12 +164,23 @@ class FMUHost:
         return dict(zip(names, self.slave.getReal([self.vr[n] for n in names]), strict=True))
 
     def get_int(self, name: str) -> int:
+        if self._held.holds(name):
+            return self._held.get(name)
         return self.slave.getInteger([self.vr[name]])[0]
 
     def get_bool(self, name: str) -> bool:
+        if self._held.holds(name):
+            return self._held.get(name)
         return bool(self.slave.getBoolean([self.vr[name]])[0])
 
+    def _get_ints(self, vrs: list[int]) -> list[int]:
+        return list(self.slave.getInteger(vrs))
+
+    def _get_bools(self, vrs: list[int]) -> list[bool]:
+        return [bool(x) for x in self.slave.getBoolean(vrs)]
+
     def step(self, h: float) -> None:
+        self._held.clear()
         with interrupts.held(), self._failing():  # the host's time moves with the FMU's
             self.slave.doStep(currentCommunicationPoint=self.t, communicationStepSize=h)
             self.t += h
@@ -135,6 +191,7 @@ class FMUHost:
 
     def restore(self, saved) -> None:
         state, t = saved
+        self._held.clear()
         with interrupts.held():
             self.slave.setFMUstate(state)
             self.t = t
@@ -153,6 +210,7 @@ class FMUHost:
 
     def deserialize(self, data: bytes, t: float) -> None:
         """Restore a state from ``serialize`` (the host's time is ``t``)."""
+        self._held.clear()
         with interrupts.held():
             state = self.slave.deSerializeFMUstate(data)
             try:

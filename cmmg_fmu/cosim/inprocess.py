@@ -18,6 +18,7 @@ from pythonfmu.enums import Fmi2Status
 
 from ..fmu.bladder_slave import CMMGBladder
 from . import interrupts
+from .host import HeldOutputs
 
 _ERROR = 3  # fmi2Error
 
@@ -29,6 +30,11 @@ class InProcessHost:
         self.slave = CMMGBladder(instance_name=instance_name)
         self._vr = {v.name: vr for vr, v in self.slave.vars.items()}
         self._type = {v.name: type(v).__name__ for v in self.slave.vars.values()}
+        self._held = HeldOutputs(
+            ((v.name, self._type[v.name], vr) for vr, v in self.slave.vars.items()
+             if v.causality.name == "output"),
+            {"Integer": self._get_ints, "Boolean": self._get_bools},
+        )  # fmt: skip
         self.t = 0.0
         interrupts.acquire()
 
@@ -44,6 +50,7 @@ class InProcessHost:
 
     def start(self, values: dict[str, float | bool], start_time: float = 0.0) -> None:
         """Set parameters and inputs in initialisation mode and enter step mode."""
+        self._held.clear()
         with interrupts.held():
             self.slave.setup_experiment(start_time)
             self.slave.enter_initialization_mode()
@@ -56,6 +63,7 @@ class InProcessHost:
         """Set variables by name (Real and Boolean)."""
         reals = {k: float(v) for k, v in values.items() if self._type[k] == "Real"}
         bools = {k: bool(v) for k, v in values.items() if self._type[k] == "Boolean"}
+        self._held.clear()
         with interrupts.held():
             if reals:
                 self.slave.set_real([self._vr[k] for k in reals], list(reals.values()))
@@ -71,16 +79,27 @@ class InProcessHost:
         return dict(zip(names, values, strict=True))
 
     def get_int(self, name: str) -> int:
-        value = self.slave.get_integer([self._vr[name]])[0]
-        self._check("fmi2GetInteger")
-        return value
+        if self._held.holds(name):
+            return self._held.get(name)
+        return self._get_ints([self._vr[name]])[0]
 
     def get_bool(self, name: str) -> bool:
-        value = self.slave.get_boolean([self._vr[name]])[0]
+        if self._held.holds(name):
+            return self._held.get(name)
+        return self._get_bools([self._vr[name]])[0]
+
+    def _get_ints(self, vrs: list[int]) -> list[int]:
+        values = self.slave.get_integer(vrs)
+        self._check("fmi2GetInteger")
+        return values
+
+    def _get_bools(self, vrs: list[int]) -> list[bool]:
+        values = self.slave.get_boolean(vrs)
         self._check("fmi2GetBoolean")
-        return bool(value)
+        return [bool(x) for x in values]
 
     def step(self, h: float) -> None:
+        self._held.clear()
         with interrupts.held():  # the host's time moves with the slave's
             self.slave.do_step(self.t, h)
             self._check("fmi2DoStep")
@@ -91,6 +110,7 @@ class InProcessHost:
         return self.slave._get_fmu_state(), self.t
 
     def restore(self, saved) -> None:
+        self._held.clear()
         with interrupts.held():
             state, self.t = saved
             self.slave._set_fmu_state(state)
@@ -105,6 +125,7 @@ class InProcessHost:
 
     def deserialize(self, data: bytes, t: float) -> None:
         """Restore a state from ``serialize`` (the host's time is ``t``)."""
+        self._held.clear()
         with interrupts.held():
             self.slave._set_fmu_state(self.slave._fmu_state_from_bytes(data))
             self._check("fmi2SetFMUstate")
