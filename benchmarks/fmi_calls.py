@@ -3,9 +3,9 @@
 python benchmarks/fmi_calls.py [--scenario boo_gf1] [--json]
 
 Counts the calls of the FMI functions (``fmi2GetReal``, ...) that the master makes through
-fmpy's ``FMU2Slave`` (every call that crosses the FMI boundary, each 10-12 us through pythonfmu), so that they do not depend on the machine or its
-load. Works on any version of the code that runs through fmpy's FMU2Slave (run it with
-PYTHONPATH at another checkout to compare).
+fmpy's ``FMU2Slave``: every call that crosses the FMI boundary, each 10-12 us through
+pythonfmu. Counts do not depend on the machine or its load. Works on any version of the code
+that runs through fmpy's FMU2Slave (run it with PYTHONPATH at another checkout to compare).
 """
 
 from __future__ import annotations
