@@ -90,3 +90,36 @@ def test_held_outputs_are_the_fmus_after_every_change(kind, bladder_fmu):
         assert _held_discrete(host) == _fresh_discrete(host)
     finally:
         host.close()
+
+
+def _outputs(host) -> dict:
+    names = [n for n, kind in host._type.items() if kind == "Real"]
+    reals = host.get(names)
+    return reals | {n: host.get_int(n) for n in ("phase", "cycle_count")}
+
+
+@pytest.mark.parametrize("phase", [0, 2])  # filling (its trigger a root solve) and voiding
+def test_a_saved_state_restores_as_its_serialized_copy_does(phase):
+    # decision 50: a state the slave saved comes back unchecked with its cycle and segment;
+    # the same state through bytes is decoded, checked and rebuilt: both continue alike
+    host = InProcessHost()
+    host.start({"Q_in": 2e-10})
+    while host.get_int("phase") != phase or host.get_int("cycle_count") == 0:
+        t_next = host.get(["t_next_event"])["t_next_event"]
+        host.step(min(max(t_next - host.t, 1e-6), 3600.0) / (2.0 if phase else 1.0))
+    saved, data, t0 = host.save(), host.serialize(), host.t
+
+    def go_on() -> list[dict]:
+        out = []
+        for h in (0.01, 0.3, 7.0, 60.0, 3600.0, 40000.0):
+            host.step(h)
+            out.append(_outputs(host))
+        return out
+
+    reference = go_on()
+    assert reference[-1]["cycle_count"] > 1 or reference[-1]["V"] != reference[0]["V"]
+    host.restore(saved)
+    assert host.t == t0 and go_on() == reference
+    host.deserialize(data, t0)
+    assert go_on() == reference
+    host.close()

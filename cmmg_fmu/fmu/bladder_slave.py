@@ -9,6 +9,7 @@ at the end of initialisation and at the start of each doStep.
 
 from __future__ import annotations
 
+import copy
 import math
 
 from .. import __version__
@@ -292,18 +293,25 @@ class CMMGBladder(GuardedSlave):
 
     # ----------------------------------------------------------------- FMU state
     def _get_fmu_state(self) -> dict:
-        return _copy_state(
-            {
-                "values": self._values,
-                "applied": self._applied,
-                "initialized": self._initialized,
-                "start_time": getattr(self, "_start_time", 0.0),
-                "cycle": None if self._cycle is None else self._cycle.get_state(),
-            }
+        saved = _SavedState(
+            _copy_state(
+                {
+                    "values": self._values,
+                    "applied": self._applied,
+                    "initialized": self._initialized,
+                    "start_time": getattr(self, "_start_time", 0.0),
+                    "cycle": None if self._cycle is None else self._cycle.get_state(),
+                }
+            )
         )
+        saved.cycle = copy.copy(self._cycle)  # its parameters, inputs and current segment
+        return saved
 
     def _set_fmu_state(self, state: dict) -> None:
         try:
+            if type(state) is _SavedState:
+                self._restore_saved(state)
+                return
             if "invalid" in state:
                 raise ValueError(state["invalid"])
             _check_state(state, self._values)
@@ -321,6 +329,33 @@ class CMMGBladder(GuardedSlave):
             self._refresh_outputs()
         except Exception as err:  # noqa: BLE001
             self._error(f"setFMUstate refused: the state is not one of this FMU's: {err}")
+
+    def _restore_saved(self, saved: _SavedState) -> None:
+        """Restore a state this slave saved (decision 50): what it holds was checked when it
+        was set or computed, so it is not checked again, and the cycle comes back with the
+        parameters, inputs and segment it had instead of being rebuilt from the values (a
+        filling segment's trigger is a root solve). A serialized state, whatever its origin,
+        is decoded to a plain dict and fully checked."""
+        state = _copy_state(saved)
+        self._values = state["values"]
+        self._start_time = state["start_time"]
+        self._initialized = state["initialized"]
+        self._applied = state["applied"]
+        self._cycle = copy.copy(saved.cycle)
+        if self._cycle is not None:
+            self._cycle.state = CycleState.from_dict(state["cycle"])
+        self._pending = True
+        self._stale = _OUTPUT_PARTS  # computed when read, as after a doStep
+
+
+class _SavedState(dict):
+    """A state saved by ``_get_fmu_state``: the plain data that ``fmi2SerializeFMUstate``
+    writes, and the cycle object it was taken from (``cycle``, a shallow copy). The cycle's
+    parameters, inputs and settings are replaced by a change, never changed in place, and a
+    segment is only ever integrated once, to the same trajectory, so the copy may share them
+    with the running cycle."""
+
+    __slots__ = ("cycle",)
 
 
 #: Cycle-state fields that may be NaN (times of events that have not come in this episode).
