@@ -13,6 +13,7 @@ lacks units, ranges and the model structure. The build therefore
   4. renames pythonfmu's binary to ``<id>_pythonfmu.so`` and puts the status shim
      (``shim/fmi2_status_shim.c``, compiled here) in its place as ``<id>.so``;
   5. drops every platform but the one whose shim was compiled;
+  6. adds each Python file's compiled module for the building interpreter (``_bytecode``);
 and writes the result atomically.
 
 Self-contained FMUs. pythonfmu's binary puts ``resources/`` first on ``sys.path`` and imports
@@ -32,6 +33,7 @@ import contextlib
 import logging
 import os
 import platform
+import py_compile
 import shutil
 import subprocess
 import sys
@@ -61,6 +63,8 @@ VENDORED_PYTHONFMU = "_pythonfmu"
 #: them, so the vendored copy leaves them out (the rest of pythonfmu imports itself relatively).
 PYTHONFMU_LEFT_OUT = ("__main__.py", "csvbuilder.py", "deploy.py")
 PLATFORM = "linux64"  # the only platform the shim is written for (dlfcn, ELF)
+#: The tag of this interpreter's compiled modules (cpython-311); None: it writes none.
+CACHE_TAG = sys.implementation.cache_tag
 
 
 #: Every FMU of the project: slave name -> FMU file name.
@@ -320,6 +324,8 @@ def _post_process(
                 elif name != info.filename:
                     info = _renamed(info, name)
                 out.writestr(info, data, compress_type=zipfile.ZIP_DEFLATED)
+                if name.startswith("resources/") and name.endswith(".py") and CACHE_TAG:
+                    out.writestr(*_bytecode(name, data, work), compress_type=zipfile.ZIP_DEFLATED)
             out.write(shim, binary)
     if dropped:
         log.info(
@@ -327,6 +333,30 @@ def _post_process(
             PLATFORM,
             ", ".join(dropped),
         )
+
+
+def _bytecode(name: str, source: bytes, work: Path) -> tuple[str, bytes]:
+    """The compiled module of the FMU's file ``name`` (decision 52): its path in the FMU,
+    ``__pycache__/<stem>.<this interpreter's tag>.pyc`` beside it, and its bytes.
+
+    Each run extracts the FMU afresh, so without it every run compiled the FMU's Python
+    again. The .pyc is checked against its source by hash, not by the modification time
+    that extraction resets, so a source edited in an extracted FMU is compiled again; a
+    Python of another version looks for its own tag, finds none and compiles the sources.
+    Module names are not in a .pyc, so the per-build package name needs nothing."""
+    directory, _, file = name.rpartition("/")
+    compiled = f"{directory}/__pycache__/{file[:-3]}.{CACHE_TAG}.pyc"
+    staged = work / "bytecode" / name
+    staged.parent.mkdir(parents=True, exist_ok=True)
+    staged.write_bytes(source)
+    pyc = py_compile.compile(
+        str(staged),
+        cfile=str(staged.with_suffix(".pyc")),
+        dfile=name,
+        doraise=True,
+        invalidation_mode=py_compile.PycInvalidationMode.CHECKED_HASH,
+    )
+    return compiled, Path(pyc).read_bytes()
 
 
 def _renamed(info: zipfile.ZipInfo, name: str) -> zipfile.ZipInfo:
