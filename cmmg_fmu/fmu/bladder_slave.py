@@ -109,6 +109,8 @@ class CMMGBladder(GuardedSlave):
         # stepping at 10 ms reads a few of them, if any (issue 7, doStep within 3x a no-op's).
         self._stale = _OUTPUT_PARTS
         self._pending = True  # values set since the last _apply
+        self._last_checked: tuple[dict, tuple] | None = None  # see _checked_parts
+        self._last_void: tuple[dict, dict] | None = None  # see _state_outputs
         for var in VARIABLES:
             self._register(var)
         self._refresh_outputs()
@@ -204,17 +206,25 @@ class CMMGBladder(GuardedSlave):
         if self._cycle is not None and (not self._pending or self._applied == self._values):
             self._pending = False
             return
-        check_parameters(self._values)
         if self._cycle is None:
+            check_parameters(self._values)
             self._cycle = self._make_cycle(self._values)
         else:
-            self._cycle.update(
-                bladder_from_values(self._values),
-                _cycle_inputs(self._values),
-                settings_from_values(self._values),
-            )
+            self._cycle.update(*self._checked_parts())
         self._applied = dict(self._values)
         self._pending = False
+
+    def _checked_parts(self) -> tuple:
+        """The bladder, inputs and settings of the current values, checked. The last ones
+        are kept: a probe of the G&R coupling applies new values, and after its restore the
+        real run applies the same values again."""
+        if self._last_checked is not None and self._last_checked[0] == self._values:
+            return self._last_checked[1]
+        v = self._values
+        check_parameters(v)
+        parts = (bladder_from_values(v), _cycle_inputs(v), settings_from_values(v))
+        self._last_checked = (dict(v), parts)
+        return parts
 
     def _make_cycle(self, v: dict) -> Micturition | ExternalOutlet:
         cycle = ExternalOutlet if v["external_outlet"] else Micturition
@@ -255,7 +265,11 @@ class CMMGBladder(GuardedSlave):
 
     def _state_outputs(self) -> dict:
         state = self._cycle.state
-        return {name: state.last.get(key, 0) for name, key in _DISPLAY_TO_STATE.items()} | {
+        # the last void's outputs change with the cycle's ``last``, which a void replaces
+        if self._last_void is None or self._last_void[0] is not state.last:
+            metrics = {name: state.last.get(key, 0) for name, key in _DISPLAY_TO_STATE.items()}
+            self._last_void = (state.last, metrics)
+        return self._last_void[1] | {
             "phase": state.phase,
             "cycle_count": state.cycle_count,
             "can_void": self._cycle.can_void(),
@@ -293,16 +307,14 @@ class CMMGBladder(GuardedSlave):
 
     # ----------------------------------------------------------------- FMU state
     def _get_fmu_state(self) -> dict:
+        # ``applied`` and the cycle state's dicts are replaced, never changed in place, so
+        # they are shared; ``values`` is changed by every set
         saved = _SavedState(
-            _copy_state(
-                {
-                    "values": self._values,
-                    "applied": self._applied,
-                    "initialized": self._initialized,
-                    "start_time": getattr(self, "_start_time", 0.0),
-                    "cycle": None if self._cycle is None else self._cycle.get_state(),
-                }
-            )
+            values=dict(self._values),
+            applied=self._applied,
+            initialized=self._initialized,
+            start_time=getattr(self, "_start_time", 0.0),
+            cycle=None if self._cycle is None else self._cycle.get_state(),
         )
         saved.cycle = copy.copy(self._cycle)  # its parameters, inputs and current segment
         return saved
@@ -336,14 +348,13 @@ class CMMGBladder(GuardedSlave):
         parameters, inputs and segment it had instead of being rebuilt from the values (a
         filling segment's trigger is a root solve). A serialized state, whatever its origin,
         is decoded to a plain dict and fully checked."""
-        state = _copy_state(saved)
-        self._values = state["values"]
-        self._start_time = state["start_time"]
-        self._initialized = state["initialized"]
-        self._applied = state["applied"]
+        self._values = dict(saved["values"])
+        self._start_time = saved["start_time"]
+        self._initialized = saved["initialized"]
+        self._applied = saved["applied"]
         self._cycle = copy.copy(saved.cycle)
         if self._cycle is not None:
-            self._cycle.state = CycleState.from_dict(state["cycle"])
+            self._cycle.state = CycleState.from_dict(saved["cycle"])
         self._pending = True
         self._stale = _OUTPUT_PARTS  # computed when read, as after a doStep
 
@@ -363,10 +374,10 @@ _NON_NEGATIVE = ("V0", "V_out0", "V_in0", "V_out_trigger", "Q_max", "cycle_count
 
 
 def _copy_state(state: dict) -> dict:
-    """A copy of a saved state that shares nothing mutable with it: its dicts are copied
+    """A copy of a decoded state that shares nothing mutable with it: its dicts are copied
     at every level, and what they hold at the bottom (numbers, booleans, strings, None) is
-    immutable (``_check_state`` refuses anything else on restore). deepcopy did the same,
-    at a tenth of the speed, at every probe of the G&R coupling."""
+    immutable (``_check_state`` refuses anything else on restore); deepcopy did the same,
+    at a tenth of the speed."""
     return {k: _copy_state(v) if isinstance(v, dict) else v for k, v in state.items()}
 
 
