@@ -63,7 +63,8 @@ def _held_discrete(host) -> dict:
 @pytest.mark.parametrize("kind", ["in-process", "fmu"])
 def test_held_outputs_are_the_fmus_after_every_change(kind, bladder_fmu):
     # the master reads phase, cycle_count and armed once per state of the FMU (one call per
-    # type); after a step, a set and a restore the held values must be the FMU's own
+    # type), and t_next_event with other Reals; after a step, a set and a restore the held
+    # values must be the FMU's own
     host = InProcessHost() if kind == "in-process" else FMUHost(bladder_fmu)
     try:
         host.start({"Q_in": 2e-10})
@@ -76,7 +77,9 @@ def test_held_outputs_are_the_fmus_after_every_change(kind, bladder_fmu):
             assert _held_discrete(host) == _fresh_discrete(host)
             seen.append(host.get_int("phase"))
             saved = host.save()
-            t_next = host.get(["t_next_event"])["t_next_event"]
+            assert host.get(["P"])["P"] == host._get_reals(["P"])[0]
+            t_next = host.get(["t_next_event"])["t_next_event"]  # held since the read of P
+            assert t_next == host._get_reals(["t_next_event"])[0]
             host.step(min(max(t_next - host.t, 1e-6), 3600.0))
             if host.get_int("cycle_count") == 1:
                 break

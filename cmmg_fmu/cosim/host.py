@@ -39,6 +39,11 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+#: The bladder's time of the next event, which the master reads before every step: it comes
+#: along with every read of Reals (a trace's samples, a void's metrics) and is held.
+WITH_EVERY_REAL = ("t_next_event",)
+
+
 class HeldOutputs:
     """An FMU's Integer and Boolean outputs, each type read in one call for all of its value
     references at its first read after the FMU's state changed, and held until the next
@@ -50,6 +55,9 @@ class HeldOutputs:
         """``outputs``: (name, type, value reference) of the outputs to hold; ``readers``:
         type -> the function that reads a list of value references of that type."""
         self._groups: dict[str, tuple[list[str], list[int]]] = {}
+        outputs = list(outputs)
+        #: Reals read along with every read of Reals, and held (``reals``)
+        self.companions = [name for name, kind, _ in outputs if name in WITH_EVERY_REAL]
         for name, kind, vr in outputs:
             if kind in readers:
                 names, vrs = self._groups.setdefault(kind, ([], []))
@@ -70,6 +78,18 @@ class HeldOutputs:
             values = dict(zip(names, self._readers[kind](vrs), strict=True))
             self._held[kind] = values
         return values[name]
+
+    def reals(self, names: list[str], read: Callable[[list[str]], list[float]]) -> dict:
+        """Real outputs by name: ``read(names)`` reads them in one call, together with the
+        companions not asked for, which are then held; companions alone come from them."""
+        held = self._held.get("Real")
+        if held is not None and all(n in held for n in names):
+            return {n: held[n] for n in names}
+        asked = names + [n for n in self.companions if n not in names]
+        values = dict(zip(asked, read(asked), strict=True))
+        if self.companions:
+            self._held["Real"] = {n: values[n] for n in self.companions}
+        return {n: values[n] for n in names}
 
     def clear(self) -> None:
         """Forget the held values: the FMU's state changes (or may have changed)."""
@@ -160,8 +180,10 @@ class FMUHost:
 
     def get(self, names: Iterable[str]) -> dict[str, float]:
         """Values of Real variables by name."""
-        names = list(names)
-        return dict(zip(names, self.slave.getReal([self.vr[n] for n in names]), strict=True))
+        return self._held.reals(list(names), self._get_reals)
+
+    def _get_reals(self, names: list[str]) -> list[float]:
+        return self.slave.getReal([self.vr[n] for n in names])
 
     def get_int(self, name: str) -> int:
         if self._held.holds(name):

@@ -73,10 +73,12 @@ class InProcessHost:
 
     def get(self, names: Iterable[str]) -> dict[str, float]:
         """Values of Real variables by name."""
-        names = list(names)
+        return self._held.reals(list(names), self._get_reals)
+
+    def _get_reals(self, names: list[str]) -> list[float]:
         values = self.slave.get_real([self._vr[n] for n in names])
         self._check("fmi2GetReal")
-        return dict(zip(names, values, strict=True))
+        return values
 
     def get_int(self, name: str) -> int:
         if self._held.holds(name):
