@@ -111,6 +111,7 @@ class CMMGBladder(GuardedSlave):
         self._pending = True  # values set since the last _apply
         self._last_checked: tuple[dict, tuple] | None = None  # see _checked_parts
         self._last_void: tuple[dict, dict] | None = None  # see _state_outputs
+        self._can_void_at: tuple | None = None  # see _can_void
         for var in VARIABLES:
             self._register(var)
         self._refresh_outputs()
@@ -272,10 +273,19 @@ class CMMGBladder(GuardedSlave):
         return self._last_void[1] | {
             "phase": state.phase,
             "cycle_count": state.cycle_count,
-            "can_void": self._cycle.can_void(),
+            "can_void": self._can_void(),
             "armed": state.armed,
             "t_next_event": min(self._cycle.next_event_time(), NO_EVENT),
         }
+
+    def _can_void(self) -> bool:
+        """The cycle's ``can_void``, a pressure evaluation that depends on the parameters and
+        inputs only: kept until the cycle's bladder, inputs or settings are replaced."""
+        c, held = self._cycle, self._can_void_at
+        parts = (c.bladder, c.inputs, c.settings)
+        if held is None or any(a is not b for a, b in zip(parts, held[0], strict=True)):
+            held = self._can_void_at = (parts, c.can_void())
+        return held[1]
 
     def _initial_outputs(self) -> dict:
         """Outputs before initialisation: the start state computed without a cycle."""
