@@ -1,8 +1,10 @@
 """The current code against an earlier commit, in one run: interleaved pairs, medians.
 
-python benchmarks/versus.py [--base 42a50a0] [--pairs 3] [--scenario boo_gf1] [--json OUT]
+python benchmarks/versus.py [--base 42a50a0] [--now HEAD] [--pairs 3] [--scenario boo_gf1]
+                            [--json OUT]
 
-The earlier commit is exported with ``git archive`` into a temporary directory, and every
+The earlier commit (and, with ``--now``, the current one: the working tree is then free to
+change during the run) is exported with ``git archive`` into a temporary directory, and every
 measurement runs in a fresh interpreter with PYTHONPATH at one of the two trees (each with
 its own FMU cache, filled by one untimed run first). For each pair, both trees run each
 case in turn, so that both see the same load. Cases:
@@ -55,7 +57,7 @@ def export(rev: str, into: Path) -> Path:
     archive = into / "base.tar"
     with archive.open("wb") as out:
         subprocess.run(["git", "-C", str(ROOT), "archive", rev], stdout=out, check=True)
-    tree = into / f"tree_{rev}"
+    tree = into / f"tree_{len(list(into.iterdir()))}_{rev}"
     with tarfile.open(archive) as tar:
         tar.extractall(tree, filter="data")
     archive.unlink()
@@ -100,6 +102,7 @@ def fmi_calls(scenario: str, env: dict) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--base", default="42a50a0", help="the commit to compare with")
+    parser.add_argument("--now", help="a commit to measure instead of the working tree")
     parser.add_argument("--pairs", type=int, default=3)
     parser.add_argument("--scenario", default="boo_gf1", help="a shipped scenario's name")
     parser.add_argument("--json", type=Path, help="also write the measurements here")
@@ -108,7 +111,8 @@ def main() -> None:
     load_before = os.getloadavg()
     with tempfile.TemporaryDirectory(prefix="cmmg_versus_") as tmp:
         tmp = Path(tmp)
-        trees = {"base": export(args.base, tmp), "now": ROOT}
+        now = export(args.now, tmp) if args.now else ROOT
+        trees = {"base": export(args.base, tmp), "now": now}
         envs = {
             name: os.environ | {"PYTHONPATH": str(tree), "CMMG_FMU_CACHE": str(tmp / name)}
             for name, tree in trees.items()
@@ -132,7 +136,8 @@ def main() -> None:
 
 def report(args, runs: dict, calls: dict, load_before, load_after) -> None:
     med = {k: [statistics.median(x) for x in zip(*v, strict=True)] for k, v in runs.items()}
-    print(f"{args.scenario}: now against {args.base}, {args.pairs} interleaved pairs, "
+    print(f"{args.scenario}: {args.now or 'the working tree'} against {args.base}, "
+          f"{args.pairs} interleaved pairs, "
           f"medians; {os.cpu_count()} CPUs")  # fmt: skip
     print(f"  {'case':28} {'base wall':>10} {'base CPU':>9} {'now wall':>9} {'now CPU':>8} "
           f"{'CPU now/base':>12}")  # fmt: skip

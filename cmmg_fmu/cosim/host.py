@@ -95,6 +95,15 @@ class HeldOutputs:
         """Forget the held values: the FMU's state changes (or may have changed)."""
         self._held.clear()
 
+    def snapshot(self) -> dict:
+        """The values held now, for ``reinstate`` after a restore of the FMU's state now."""
+        return dict(self._held)  # the groups are replaced, never changed in place
+
+    def reinstate(self, snapshot: dict) -> None:
+        """Hold ``snapshot`` again: the FMU is back in the state it was taken in (an FMU's
+        outputs are a function of its state: that is what fmi2SetFMUstate restores)."""
+        self._held = dict(snapshot)
+
 
 class FMUHost:
     """One instantiated co-simulation FMU, reused for a whole run (fmpy users report crashes
@@ -208,15 +217,17 @@ class FMUHost:
             self.t += h
 
     def save(self):
-        """An opaque saved state (time included); free it with ``free_state``."""
-        return self.slave.getFMUstate(), self.t
+        """An opaque saved state (time and held outputs included); free it with
+        ``free_state``."""
+        return self.slave.getFMUstate(), self.t, self._held.snapshot()
 
     def restore(self, saved) -> None:
-        state, t = saved
+        state, t, held = saved
         self._held.clear()
         with interrupts.held():
             self.slave.setFMUstate(state)
             self.t = t
+            self._held.reinstate(held)
 
     def free_state(self, saved) -> None:
         self.slave.freeFMUstate(saved[0])

@@ -108,15 +108,17 @@ class InProcessHost:
             self.t += h
 
     def save(self):
-        """A saved state (time included); ``free_state`` is a no-op kept for the interface."""
-        return self.slave._get_fmu_state(), self.t
+        """A saved state (time and held outputs included); ``free_state`` is a no-op kept for
+        the interface."""
+        return self.slave._get_fmu_state(), self.t, self._held.snapshot()
 
     def restore(self, saved) -> None:
         self._held.clear()
         with interrupts.held():
-            state, self.t = saved
+            state, self.t, held = saved
             self.slave._set_fmu_state(state)
             self._check("fmi2SetFMUstate")
+            self._held.reinstate(held)
 
     def free_state(self, saved) -> None:
         pass
