@@ -27,7 +27,7 @@ def dump(out: Path, through_fmu: bool, only: list[str]) -> None:
 
     results = {}
     for path in sorted((ROOT / "scenarios").glob("*.toml")):
-        if only and path.stem not in only:
+        if path.name.startswith(".") or (only and path.stem not in only):  # a benchmark's copy
             continue
         sc = scenario.load(path)
         coupled = sc.urethra is not None or sc.inflow is not None
