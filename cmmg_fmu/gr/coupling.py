@@ -63,7 +63,8 @@ class ReferenceRun(_Run):
     def _advance(self, h: float) -> None:
         host = self.host
         phase = host.get_int("phase")
-        if not self._reference_active() or not host.get_bool("armed") or phase == LEAKING:
+        # the phase (an Integer, read with cycle_count) first: armed is a call of its own
+        if not self._reference_active() or phase == LEAKING or not host.get_bool("armed"):
             self.probed = None
             return super()._advance(h)
         if self.probed is None:  # a new interval, or the first void after the leaky phase
@@ -89,7 +90,7 @@ class ReferenceRun(_Run):
             self._real_void()
             return
         if host.get_int("phase") in (FILLING, LEAKING):
-            if not host.get_bool("armed") or host.get_int("phase") == LEAKING:
+            if host.get_int("phase") == LEAKING or not host.get_bool("armed"):
                 self._leaky_update()  # the contraction failed: the leaky phase begins
                 return
             if host.t >= self.sub_end - 1e-6:
@@ -165,7 +166,7 @@ class ReferenceRun(_Run):
                     kept = self._keeps(t0, v["last_void.t_trigger"], t_end)
                     self.kept += kept
                     return drivers, t_end, kept
-                if not host.get_bool("armed") or host.get_int("phase") == LEAKING:
+                if host.get_int("phase") == LEAKING or not host.get_bool("armed"):
                     break
             return Drivers(lambda_F=host.get(["lambda"])["lambda"]), host.t, False
         finally:

@@ -389,7 +389,7 @@ class _Run:
             host.step(h)
         if host.get_int("cycle_count") > count:
             self._void_update()
-        elif not host.get_bool("armed") or host.get_int("phase") == LEAKING:
+        elif host.get_int("phase") == LEAKING or not host.get_bool("armed"):
             self._leaky_update()
 
     # ---------------------------------------------------------------------- G&R updates
