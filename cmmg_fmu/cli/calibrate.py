@@ -22,6 +22,7 @@ def _calibrate(args) -> int:
         t6 = "" if s.table6 is None else f"{s.table6:10.4g}"
         diff = "" if s.relative_difference is None else f"{100 * s.relative_difference:+7.1f}%"
         print(f"  {s.name:<22} {s.value:12.5g} {s.unit:<8} {t6:>10} {diff:>8}  {s.assumption}")
+    print(_three_alphas(values["alpha"]))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     calibration.write_parameter_file(values, steps, data, args.out)
     print(
@@ -137,10 +138,30 @@ def _calibrate_group(sc, fmu: Path, args) -> int:
     return 0
 
 
+def _three_alphas(fitted: float) -> str:
+    """Why this fit's alpha is neither Table 6's nor the shipped sham set's (docs/results.md)."""
+    from ..parameters import get
+
+    shipped = get("sham").value("alpha")
+    return (
+        f"alpha: {fitted:.5g} Pa.s/m3 is fitted here with this file's k_act and P_c; Table 6 "
+        f"prints 1.98e+10, with which our sham void lasts 10.8 s, not 12 s; the shipped sham "
+        f"set uses {shipped:.6g}, fitted by cmmg calibrate-alpha with Table 6's other values "
+        "(docs/model.md, decision 9)"
+    )
+
+
 def register(sub) -> None:
     from .run import add_rebuild
 
-    p = sub.add_parser("calibrate", help="parameters from lab data by Appendix B")
+    p = sub.add_parser(
+        "calibrate",
+        help="parameters from lab data by Appendix B",
+        description="A parameter set from a lab data file by Appendix B: the closed forms, "
+        "then k_act, P_c and alpha refined through simulated sham voids (a few seconds). "
+        "Prints every parameter against Table 6 with its assumption and writes a parameter "
+        "file that a scenario can name (docs/calibration.md).",
+    )
     p.add_argument("data", help="a lab data file, e.g. scenarios/data/sham_rat.toml")
     p.add_argument("--out", required=True, help="parameter file to write (TOML)")
     p.set_defaults(func=_calibrate)

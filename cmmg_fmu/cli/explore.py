@@ -13,8 +13,12 @@ def _sham(args) -> int:
     fmu = fmu_cache.fmu("bladder", args.rebuild)
     run = run_sham(fmu, days=args.days)
     write_report(run, Path(args.out) / "sham")
-    print(f"{len(run.voids)} voids in {args.days} days; last void against Table 2:")
-    for row in target_table(run.voids[-1]):
+    if not run.voids:
+        print(f"0 voids in {args.days} days: the sham bladder voids about once a day "
+              "(give --days 2 or more)")  # fmt: skip
+    else:
+        print(f"{len(run.voids)} voids in {args.days} days; last void against Table 2:")
+    for row in target_table(run.voids[-1]) if run.voids else []:
         mark = "inside" if row["inside_sd"] else "OUTSIDE"
         print(
             f"  {row['quantity']:<18} model {row['model']:9.4g}   experiment "
@@ -80,7 +84,9 @@ def register(sub) -> None:
     from .run import add_rebuild
 
     p = sub.add_parser("sham", help="sham cycles through the FMU (fmpy), against Table 2")
-    p.add_argument("--out", default="out", help="output directory (default: out)")
+    p.add_argument(
+        "--out", default="results", help="output directory, as cmmg run's (default: results)"
+    )
     add_rebuild(p)
     p.add_argument("--days", type=float, default=3.0, help="simulated days (default: 3)")
     p.set_defaults(func=_sham)
@@ -94,6 +100,12 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="directory for the figure")
     p.set_defaults(func=_compare)
 
-    p = sub.add_parser("figures", help="draw the figures of a finished run again")
+    p = sub.add_parser(
+        "figures",
+        help="draw every figure of a finished run (cmmg run draws the key ones)",
+        description="Draw every figure of a finished cmmg run from its cycles.csv, "
+        "traces.json and summary.json, into the same directory: the key figures cmmg run "
+        "draws and the others (docs/quickstart.md lists them). Takes seconds; runs nothing.",
+    )
     p.add_argument("run", help="a result directory of cmmg run")
     p.set_defaults(func=_figures)

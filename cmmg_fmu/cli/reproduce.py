@@ -2,18 +2,49 @@
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 
 def _reproduce(args) -> int:
-    from ..studies.reproduction import command
+    from ..scenario import shipped
+    from ..studies.reproduction import MAIN, VARIANTS, command
 
-    return command(args.out, args.fmu, args.dir, args.workers, not args.no_variants)
+    directory = Path(args.dir) if args.dir else shipped.directory()
+    if directory is None:
+        print("cmmg reproduce: this installation ships no scenario files; give --dir",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    names = MAIN + (() if args.no_variants else VARIANTS)
+    missing = [n for n in names if not (directory / f"{n}.toml").is_file()]
+    if missing:
+        print(f"cmmg reproduce: --dir {directory}: no {missing[0]}.toml", file=sys.stderr)
+        return 2
+    fmu = args.fmu
+    if fmu is None:  # the cached build every other command uses, not a throwaway one
+        from ..cosim import fmu_cache
+
+        fmu = str(fmu_cache.fmu("bladder", args.rebuild))
+    return command(args.out, fmu, str(directory), args.workers, not args.no_variants)
 
 
 def register(sub) -> None:
-    p = sub.add_parser("reproduce", help="the paper's every stated quantity against the model")
+    from .run import add_rebuild
+
+    p = sub.add_parser(
+        "reproduce",
+        help="the paper's every stated quantity against the model",
+        description="Run GF1-3 (and, unless --no-variants, six variants) through the FMU and "
+        "write reproduction.md and reproduction.png: every quantity the paper states, against "
+        "the model. Each scenario is a full 8-week run: about 10 s of CPU each on a quiet "
+        "machine, so a minute or two with the variants on 2 workers.",
+    )
     p.add_argument("--out", required=True, help="directory for reproduction.md and .png")
-    p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of building one")
-    p.add_argument("--dir", default="scenarios", help="the scenario directory (scenarios)")
+    p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of the cached build")
+    add_rebuild(p)
+    p.add_argument(
+        "--dir", help="the scenario directory (default: the scenario files shipped with cmmg-fmu)"
+    )
     p.add_argument("--workers", type=int, default=2, help="processes (2)")
     p.add_argument("--no-variants", action="store_true", help="only GF1-3, not the variants")
     p.set_defaults(func=_reproduce)

@@ -15,9 +15,9 @@ def _resume_hint(args) -> str:
     """What ``cmmg`` says after a signal stopped the run."""
     out = _out(args)
     partial = out.with_name(out.name + ".partial")
-    if not (partial / "checkpoint.json").exists():
-        return f"no checkpoint was written yet; start again with: cmmg run {args.scenario}"
     flag = f" --out {args.out}" if args.out else ""
+    if not (partial / "checkpoint.json").exists():
+        return f"no checkpoint was written yet; start again with: cmmg run {args.scenario}{flag}"
     return (
         f"the last checkpoint is in {partial}; continue with: cmmg run {args.scenario}{flag} "
         "--resume"
@@ -101,13 +101,28 @@ def _run_locked(args, sc, out: Path) -> int:
     after = [r for r in result.rows if r["phase"] == "void" and r["tau_days"] > 0.0]
     if sc.obstruction is not None and not after:
         print("  voiding was never restored after the obstruction (leaky to the end)")
-    for row in report.target_table(result.rows, sc.obstruction is not None, result.data):
-        if row["this_run"] is None:
-            continue
-        band = "" if row["inside_band"] is None else ("inside" if row["inside_band"] else "OUTSIDE")
-        exp = report.experiment_text(row)
-        print(f"  {row['when']:<8} {row['quantity']:<26} {row['this_run']:9.4g}  {exp:<16} {band}")
+    table = report.target_table(result.rows, sc.obstruction is not None, result.data)
+    for line in summary_lines(table, report.experiment_text):
+        print(line)
     return 0
+
+
+def summary_lines(table: list[dict], experiment_text) -> list[str]:
+    """The target table as printed: columns as wide as their longest entry (at least the
+    boo_gf1 widths), so that a long label does not shift its row."""
+    table = [row for row in table if row["this_run"] is not None]
+    when = max([8, *(len(r["when"]) for r in table)])
+    what = max([26, *(len(r["quantity"]) for r in table)])
+    exps = [experiment_text(row) for row in table]
+    width = max([16, *map(len, exps)])
+    lines = []
+    for row, exp in zip(table, exps, strict=True):
+        band = "" if row["inside_band"] is None else ("inside" if row["inside_band"] else "OUTSIDE")
+        lines.append(
+            f"  {row['when']:<{when}} {row['quantity']:<{what}} {row['this_run']:9.4g}  "
+            f"{exp:<{width}} {band}"
+        )
+    return lines
 
 
 def _simulate(sc, fmu: Path, checkpoint: Path, resume: bool, total: float, kept):

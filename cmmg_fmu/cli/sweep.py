@@ -70,6 +70,12 @@ def _sensitivity_report(out: str) -> int:
 
 
 def _sensitivity(args) -> int:
+    from pathlib import Path
+
+    if not (Path(args.dir) / "sweep.json").is_file():  # a usage error, as elsewhere: 2
+        print(f"cmmg sensitivity: {args.dir} is not the directory of a cmmg sweep "
+              "(no sweep.json)", file=sys.stderr)  # fmt: skip
+        return 2
     return _sensitivity_report(args.dir)
 
 

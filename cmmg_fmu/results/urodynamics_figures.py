@@ -29,9 +29,10 @@ ML = 1e-6
 DAY_H = 24.0
 
 
-def urodynamics_figures(result, out: Path) -> list[Path]:
+def urodynamics_figures(result, out: Path) -> list[str]:
     """Write uroflow.png, pressure_flow_ics.png and bladder_diary.png where they apply: the
-    first two need traced voids (or, for the nomogram, any void), the diary a day or more."""
+    first two need traced voids (or, for the nomogram, any void), the diary a day or more.
+    Returns the file names written, as ``figures.render`` does."""
     rows = result.rows
     voids = [r for r in rows if r["phase"] == "void" and "P_det_Q_max_cmH2O" in r]
     written = []
@@ -47,7 +48,7 @@ def urodynamics_figures(result, out: Path) -> list[Path]:
     )
     if voids and span >= 1.0:
         written.append(_diary(voids, out / "bladder_diary.png"))
-    return written
+    return [p.name for p in written]
 
 
 def _traced_voids(traces: dict) -> list[tuple[float, list[dict], dict]]:

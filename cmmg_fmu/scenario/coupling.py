@@ -120,7 +120,15 @@ def parse_inflow(data, source: str) -> dict | None:
         try:  # the series as the run will hold it: a grid too large is refused here
             SeriesInflow(f["csv"], f["interpolation"], f["sample_step"])
         except InflowError as err:
-            raise CouplingError(f"{source}: inflow.csv = {data['csv']!r}: {err}") from None
+            where = Path(f["csv"]).resolve()
+            if where == Path(data["csv"]):
+                raise CouplingError(f"{source}: inflow.csv = {data['csv']!r}: {err}") from None
+            # a relative path, resolved against the scenario file: say where that was
+            why = str(err).removeprefix(f"{f['csv']}: ")
+            raise CouplingError(
+                f"{source}: inflow.csv = {data['csv']!r} (relative to the scenario file): "
+                f"{where}: {why}"
+            ) from None
         return f
     if f["fmu"] in INFLOW_MODELS:
         from ..fmu.urethra_slaves import DIURNAL_VARIABLES

@@ -143,7 +143,8 @@ def _from_lab_data(data: LabData, base: str = "sham") -> tuple[dict, list[Step]]
         "k_nc",
         data.max_filling_pressure * R_0 * lam_F / (2 * H_0 * c * (1 - lam_F**-6)),
         "Pa",
-        f"collagen slack at kappa_F: P_fill = 2 H0/(R0 lam^3) {c:g} k_nc lam^2 (1-lam^-6)",
+        f"collagen slack at kappa_F: P_fill = 2 H0 / (R0 lam^3) * c k_nc lam^2 (1 - lam^-6), "
+        f"c = {c:g} (decision 2)",
     )
     if data.bladder_mass is not None:
         step("H_0", H_0, "m", "ultrasound bladder weight / (density 4 pi R_0^2)")
