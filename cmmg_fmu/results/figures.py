@@ -10,7 +10,13 @@ result directory (``figures_from_directory``). Conventions in all of them:
   table, from Cheng et al. 2022 Table 2 and Section 4), its mean +- SD is drawn at tau = 0 and
   at 4 weeks;
 * every y axis has a label with its unit ("1" for a ratio), and a flat series is drawn flat
-  (no offset axis of rounding noise).
+  (a y span of at least MIN_SPAN of its size, and a note of the digits it is constant to);
+* titles cite the paper's figures only for rat parameter sets (the paper's species);
+* numbers in legends carry SIGNIFICANT figures whatever their scale;
+* a fixed layout per figure (no tight_layout: it was a third of the drawing time), checked by
+  tests/test_figures_fit.py: no text outside the canvas.
+
+``cmmg run`` draws KEY_FIGURES, ``cmmg figures DIR`` every figure of FIGURES.
 """
 
 from __future__ import annotations
@@ -21,8 +27,13 @@ from pathlib import Path
 
 ML = 1e-6
 DPI = 110
-#: A series whose range is below this fraction of its size is flat: rounding noise.
-FLAT = 1e-9
+#: The least y span of a panel, as a fraction of the largest |value| in it: a series that
+#: varies less is drawn flat in that window (a homeostatic run looks homeostatic).
+MIN_SPAN = 0.1
+#: A series whose range is below this fraction of its size is called constant in the panel.
+CONSTANT = 1e-3
+#: Significant figures of the numbers written into legends and labels.
+SIGNIFICANT = 3
 LEAKY_SHADE = {"color": "0.88", "zorder": 0}
 EXPERIMENT_STYLE = {"fmt": "D", "color": "k", "ms": 4, "capsize": 3, "zorder": 5}
 #: Quantile -> colour, the same in every collagen panel, listed from top to bottom.
@@ -41,12 +52,31 @@ class Context:
     experiment: dict[str, list[tuple[float, float, float | None]]] = field(default_factory=dict)
     #: target table rows (results.report.target_table) for model_vs_experiment.png
     targets: list[dict] = field(default_factory=list)
+    #: a rat parameter set: the paper's species, so titles may cite its figures
+    rat: bool = True
+
+    def cite(self, figures: str) -> str:
+        """`` (Fig. 11a)`` for a rat run, nothing for another species."""
+        return f" ({figures})" if self.rat else ""
 
     @property
     def x_label(self) -> str:
         if self.obstructed:
             return "tau (days after obstruction)"
         return "tau (days; no obstruction in this run)"
+
+
+def is_rat(parameters: str) -> bool:
+    """Whether a parameter set is rat-sized (the paper's species): an unloaded radius under
+    1 cm (the sham rat's is 3.04 mm, the shipped human sets' over 2 cm)."""
+    from ..parameters import get
+
+    return get(parameters).value("R_0") < 0.01
+
+
+def number(x: float, digits: int = SIGNIFICANT) -> str:
+    """``x`` with ``digits`` significant figures: 0.0423, 332, 20.5 (never 0.0 for 0.04)."""
+    return f"{x:.{digits}g}"
 
 
 def context(result) -> Context:
@@ -63,9 +93,9 @@ def context(result) -> Context:
         for row in target_table(result.rows, obstructed):
             if row["experiment_mean"] is None:
                 continue
-            tau = 0.0 if row["when"] == "tau = 0" else 28.0
-            if not result.rows or tau > result.rows[-1]["tau_days"]:
+            if row["this_run"] is None:
                 continue  # a run that ends before 4 weeks has nothing to compare there
+            tau = 0.0 if row["when"] == "tau = 0" else 28.0
             key = label_to_key[row["quantity"]]
             experiment.setdefault(key, []).append(
                 (tau, row["experiment_mean"], row["experiment_sd"])
@@ -78,6 +108,7 @@ def context(result) -> Context:
         urethra=urethra,
         experiment=experiment,
         targets=targets,
+        rat=is_rat(sc.parameters),
     )
 
 
@@ -93,9 +124,17 @@ def _plt():
 
 
 def _save(fig, path: Path) -> None:
-    fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     _plt().close(fig)
+
+
+def wrap(text: str, fig, fontsize: float, share: float = 0.92) -> str:
+    """``text`` broken into lines that fit ``share`` of the width of ``fig`` at ``fontsize``
+    (an average glyph is about half the font size wide)."""
+    import textwrap
+
+    chars = int(share * fig.get_figwidth() * 72 / (0.52 * fontsize))
+    return textwrap.fill(text, chars)
 
 
 def leaky_spans(rows: list[dict]) -> list[tuple[float, float]]:
@@ -160,31 +199,42 @@ def _experiment_points(ax, ctx: Context, key: str, scale: float = 1.0) -> None:
 
 
 def flat_limits(ax) -> None:
-    """A flat series (range below FLAT of its size) is drawn in a +-5 % window, not as an
-    axis of rounding noise."""
+    """A y span of at least MIN_SPAN of the panel's size, centred on its data, so that a
+    series that varies less looks flat, not like an oscillation of rounding noise; one
+    constant to better than CONSTANT says to how many significant digits."""
     data = [line for line in ax.get_lines() if line.get_transform() == ax.transData]
     ys = [y for line in data for y in line.get_ydata() if math.isfinite(y)]  # not axvline
     if not ys:
         return
     lo, hi = min(ys), max(ys)
     size = max(abs(lo), abs(hi))
-    if hi - lo <= FLAT * size or size == 0.0:
-        pad = 0.05 * size if size > 0.0 else 1.0
+    if size == 0.0:
+        ax.set_ylim(-1.0, 1.0)
+    elif hi - lo < MIN_SPAN * size:
         centre = 0.5 * (lo + hi)
-        ax.set_ylim(centre - pad, centre + pad)
+        ax.set_ylim(centre - 0.5 * MIN_SPAN * size, centre + 0.5 * MIN_SPAN * size)
+    if size > 0.0 and hi - lo <= CONSTANT * size:
+        note = "constant"
+        if hi > lo:
+            digits = math.floor(1e-9 - math.log10((hi - lo) / size))  # 1e-9: rounding of hi - lo
+            note += f" to {digits} significant digits"
+        ax.text(0.99, 0.04, f"{note}: {number(lo, 6)}", transform=ax.transAxes, ha="right",
+                va="bottom", fontsize=7, color="0.3")  # fmt: skip
 
 
 # ------------------------------------------------------------------------------ figures
 def radius(rows, ctx: Context, path: Path) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 4))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.13, top=0.9)
     _mark(ax, rows, ctx)
     _line(ax, rows, "R_F_mm", "void", label="R_F (onset of voiding)", color="C0")
     _line(ax, rows, "R_F_mm", "leaky", label="R (leaky state)", color="C1", lw=0.0)
     _line(ax, rows, "R_V_mm", "void", label="R_V (end of voiding)", color="C2")
     _experiment_points(ax, ctx, "R_F_mm")
     flat_limits(ax)
-    ax.set(xlabel=ctx.x_label, ylabel="radius (mm)", title=f"{ctx.name}: bladder radius (Fig. 11a)")
+    ax.set(xlabel=ctx.x_label, ylabel="radius (mm)")
+    ax.set_title(f"{ctx.name}: bladder radius{ctx.cite('Fig. 11a')}")
     ax.legend(fontsize=8)
     _save(fig, path)
 
@@ -192,6 +242,7 @@ def radius(rows, ctx: Context, path: Path) -> None:
 def _stacked(rows, ctx: Context, keys, title, path, phase=None) -> None:
     plt = _plt()
     fig, axes = plt.subplots(len(keys), 1, sharex=True, figsize=(7, 9))
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.06, top=0.95, hspace=0.12)
     for ax, (key, label) in zip(axes, keys, strict=True):
         _mark(ax, rows, ctx)
         _line(ax, rows, key, phase, color="C0", label="model")
@@ -218,7 +269,7 @@ def void_metrics(rows, ctx: Context, path: Path) -> None:
         ("Q_max_ml_s", "peak flow (ml/s)"),
         ("P_max_Pa", "peak void pressure (Pa)"),
     ]
-    _stacked(rows, ctx, keys, "void metrics (Figs. 11c-d, 15)", path, phase="void")
+    _stacked(rows, ctx, keys, "void metrics" + ctx.cite("Figs. 11c-d, 15"), path, phase="void")
 
 
 def smc_growth(rows, ctx: Context, path: Path) -> None:
@@ -229,7 +280,7 @@ def smc_growth(rows, ctx: Context, path: Path) -> None:
         ("lambda_m_F", "SMC stretch at\nkappa_F lambda_m (1)"),
         ("mass_g", "bladder mass (g)"),
     ]
-    _stacked(rows, ctx, keys, "SMC growth and remodelling (Fig. 12)", path)
+    _stacked(rows, ctx, keys, "SMC growth and remodelling" + ctx.cite("Fig. 12"), path)
 
 
 def collagen(rows, ctx: Context, path: Path) -> None:
@@ -237,6 +288,7 @@ def collagen(rows, ctx: Context, path: Path) -> None:
 
     plt = _plt()
     fig, axes = plt.subplots(2, 3, sharex=True, figsize=(11, 6))
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.09, top=0.88, wspace=0.3, hspace=0.22)
     for j, layer in enumerate(LAYER_NAMES):
         for i, (prefix, what) in enumerate(
             (("lambda_c", "fibre stretch at kappa_F"), ("lambda_Rc", "recruitment stretch"))
@@ -250,7 +302,7 @@ def collagen(rows, ctx: Context, path: Path) -> None:
             ax.set_ylabel(f"{prefix}_{layer} (1)", fontsize=8)
         axes[1, j].set_xlabel(ctx.x_label, fontsize=8)
     axes[0, 0].legend(fontsize=7, title="distribution", title_fontsize=7)
-    fig.suptitle(f"{ctx.name}: collagen stretch distributions (Figs. 13-14)")
+    fig.suptitle(f"{ctx.name}: collagen stretch distributions{ctx.cite('Figs. 13-14')}")
     _save(fig, path)
 
 
@@ -264,10 +316,14 @@ def _small_multiples(traces, x_of, y_of, xlabel, ylabel, title, path, keep=None)
     days = sorted(traces)
     ncols = min(len(days), 3)
     nrows = math.ceil(len(days) / ncols)
+    width, height = 3.4 * ncols + 0.6, 3.0 * nrows + 0.9
     fig, axes = plt.subplots(
-        nrows, ncols, sharex=True, sharey=True, figsize=(3.4 * ncols + 0.6, 3.0 * nrows + 0.6),
-        squeeze=False,
-    )  # fmt: skip
+        nrows, ncols, sharex=True, sharey=True, figsize=(width, height), squeeze=False
+    )
+    title = wrap(title + " (grey: the other traced voids)", fig, 10)
+    top = 1.0 - (0.25 + 0.17 * (title.count("\n") + 1)) / height  # room for the title lines
+    fig.subplots_adjust(left=0.7 / width, right=1 - 0.15 / width, bottom=0.55 / height, top=top,
+                        wspace=0.08, hspace=0.3)  # fmt: skip
     data = {}
     for day in days:
         samples = [s for s in traces[day] if keep is None or keep(s)]
@@ -285,7 +341,7 @@ def _small_multiples(traces, x_of, y_of, xlabel, ylabel, title, path, keep=None)
         ax.set_ylabel(ylabel)
     for ax in axes[-1, :]:
         ax.set_xlabel(xlabel)
-    fig.suptitle(title + " (grey: the other traced voids)", fontsize=10)
+    fig.suptitle(title, fontsize=10)
     _save(fig, path)
 
 
@@ -296,7 +352,7 @@ def pv_loops(traces, ctx: Context, path: Path) -> None:
         lambda s: s["P"] / 1e3,
         "volume (ml)",
         "pressure (kPa)",
-        f"{ctx.name}: pressure-volume loops (Fig. 9a)",
+        f"{ctx.name}: pressure-volume loops{ctx.cite('Fig. 9a')}",
         path,
     )
 
@@ -318,6 +374,7 @@ def pressure_flow(traces, ctx: Context, path: Path) -> None:
 def urodynamics(traces, ctx: Context, path: Path) -> None:
     plt = _plt()
     fig, (ax_q, ax_p) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.09, top=0.93, hspace=0.08)
     days = sorted(traces)
     styles = ("-", "--", "-.", ":")
     for k, day in enumerate(days):
@@ -326,22 +383,28 @@ def urodynamics(traces, ctx: Context, path: Path) -> None:
         style = {"color": f"C{k}", "ls": styles[k % len(styles)], "lw": 1.4}
         ax_q.plot(t, [s["Q"] / ML for s in void], label=_day_label(day), **style)
         ax_p.plot(t, [s["P"] / 1e3 for s in void], **style)
-    ax_q.set(ylabel="flow (ml/s)", title=f"{ctx.name}: urodynamic curves of traced voids (Fig. 15)")
+    ax_q.set(ylabel="flow (ml/s)")
+    ax_q.set_title(f"{ctx.name}: urodynamic curves of traced voids{ctx.cite('Fig. 15')}")
     ax_p.set(ylabel="pressure (kPa)", xlabel="time since trigger (s)")
     ax_q.legend(fontsize=8)
     _save(fig, path)
 
 
-def model_vs_experiment(ctx: Context, path: Path) -> None:
-    plt = _plt()
-    rows = [
+def _four_week_targets(ctx: Context) -> list[dict]:
+    """The target rows at 4 weeks that have both an experiment and a value of this run."""
+    return [
         r
         for r in ctx.targets
         if r["when"] == "4 weeks" and r["experiment_mean"] is not None and r["this_run"] is not None
     ]
-    if not rows:
-        return
-    fig, axes = plt.subplots(1, len(rows), figsize=(2.3 * len(rows), 3.9), squeeze=False)
+
+
+def model_vs_experiment(ctx: Context, path: Path) -> None:
+    plt = _plt()
+    rows = _four_week_targets(ctx)
+    width = 2.3 * len(rows)
+    fig, axes = plt.subplots(1, len(rows), figsize=(width, 3.9), squeeze=False)
+    fig.subplots_adjust(left=0.6 / width, right=1 - 0.1 / width, bottom=0.1, top=0.8, wspace=0.6)
     for ax, r in zip(axes[0], rows, strict=True):
         ax.bar(0, r["experiment_mean"], yerr=r["experiment_sd"] or 0.0, color="0.6", capsize=3)
         if r["paper_model"] is None:
@@ -353,11 +416,11 @@ def model_vs_experiment(ctx: Context, path: Path) -> None:
         ax.set_xticks([0, 1, 2], ["exp.", "paper", "ours"], fontsize=8)
         ax.set_title(r["quantity"].partition(" (")[0], fontsize=8)
         ax.set_ylabel(r["quantity"], fontsize=8)
-    fig.suptitle(
+    title = (
         f"{ctx.name}, 4 weeks after obstruction: experiment (mean ± SD), the paper's model "
-        "(hatched: approximate, read from its text and figures) and this run (Fig. 18)",
-        fontsize=9,
+        f"(hatched: approximate, read from its text and figures) and this run{ctx.cite('Fig. 18')}"
     )
+    fig.suptitle(wrap(title, fig, 9), fontsize=9)
     _save(fig, path)
 
 
@@ -374,14 +437,27 @@ FIGURES = {
 }
 
 
-def jobs(rows, traces, ctx: Context, out: Path) -> list[tuple]:
-    """The figures a run has data for, as (file name, rows, traces, context, path)."""
+#: What ``cmmg run`` draws (about a second after the run): the void metrics (the README's
+#: figure: the paper's main result, Figs. 11c-d and 15), the radius (Fig. 11a) and, where the
+#: run has a 4-week row, the comparison with the experiment (Fig. 18). ``cmmg figures DIR``
+#: draws these and the rest: SMC growth, collagen, the traced voids' loops and curves, and
+#: the clinical pictures.
+KEY_FIGURES = ("void_metrics.png", "radius.png", "model_vs_experiment.png")
+#: The clinical pictures of urodynamics_figures.
+CLINICAL_FIGURES = ("uroflow.png", "pressure_flow_ics.png", "bladder_diary.png")
+
+
+def jobs(rows, traces, ctx: Context, out: Path, names=None) -> list[tuple]:
+    """The figures of ``names`` (all if None) a run has data for, as (file name, rows,
+    traces, context, path)."""
     todo = []
     for name, (_, needs) in FIGURES.items():
+        if names is not None and name not in names:
+            continue
         if needs == "traces" and not traces:
             continue
-        if needs == "targets" and not ctx.targets:
-            continue
+        if needs == "targets" and not _four_week_targets(ctx):
+            continue  # a run shorter than 4 weeks
         todo.append((name, rows, traces, ctx, Path(out) / name))
     return todo
 
@@ -399,15 +475,18 @@ def render(job: tuple) -> str:
     return name
 
 
-def run_figures(result, out: Path, pool=None) -> list[str]:
-    """Write the PNG figures of one run into ``out`` (in ``pool``, a process pool, if given)."""
+def run_figures(result, out: Path, pool=None, names=KEY_FIGURES) -> list[str]:
+    """Write the PNG figures of ``names`` (every figure if None) of one run into ``out`` (in
+    ``pool``, a process pool, if given); returns the file names written."""
     from .urodynamics_figures import urodynamics_figures  # uroflow, ICS nomogram, diary
 
-    todo = jobs(result.rows, result.traces, context(result), out)
+    todo = jobs(result.rows, result.traces, context(result), out, names)
+    clinical = names is None or any(n in names for n in CLINICAL_FIGURES)
     if pool is None:
-        return [render(job) for job in todo] + urodynamics_figures(result, out)
-    clinical = pool.apply_async(urodynamics_figures, (result, out))  # 3 figures, queued first
-    return list(pool.map(render, todo)) + clinical.get()
+        drawn = [render(job) for job in todo]
+        return drawn + (urodynamics_figures(result, out) if clinical else [])
+    later = pool.apply_async(urodynamics_figures, (result, out)) if clinical else None
+    return list(pool.map(render, todo)) + (later.get() if later else [])
 
 
 def compare_growth_laws(runs: dict[str, list[dict]], path: Path) -> None:
@@ -421,6 +500,7 @@ def compare_growth_laws(runs: dict[str, list[dict]], path: Path) -> None:
         ("P_max_Pa", "peak void\npressure (Pa)", "void"),
     ]
     fig, axes = plt.subplots(len(keys), 1, sharex=True, figsize=(7, 10))
+    fig.subplots_adjust(left=0.14, right=0.97, bottom=0.05, top=0.96, hspace=0.12)
     n = len(runs)
     for k, (name, rows) in enumerate(runs.items()):
         # earlier runs wider, so that a run that coincides with a later one still shows
@@ -438,8 +518,9 @@ def compare_growth_laws(runs: dict[str, list[dict]], path: Path) -> None:
 
 
 def figures_from_directory(directory: str | Path, pool=None) -> list[str]:
-    """Draw the figures of a finished run again from its cycles.csv, traces.json and
-    summary.json (e.g. after a change to this module, without running the scenario)."""
+    """Draw every figure of a finished run from its cycles.csv, traces.json and
+    summary.json: the key ones ``cmmg run`` drew and the rest (or all again after a change
+    to this module, without running the scenario)."""
     import json
     from types import SimpleNamespace
 
@@ -458,7 +539,7 @@ def figures_from_directory(directory: str | Path, pool=None) -> list[str]:
         scenario=Scenario(**summary["scenario"]),
         data=summary.get("data"),
     )
-    return run_figures(result, directory, pool)
+    return run_figures(result, directory, pool, names=None)
 
 
 def _worker_start() -> None:

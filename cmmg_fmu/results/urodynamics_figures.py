@@ -3,7 +3,8 @@ pressure-flow plot on the ICS nomogram and the frequency-volume chart (bladder d
 
 The model's pressure is the detrusor pressure (no abdominal pressure), so the pressure-flow
 plot shows Pdet against Q as a pressure-flow study would. The ICS zones are drawn from the
-index definitions of cmmg_fmu.physics.urodynamics (BOOI 20 and 40, BCI 100 and 150).
+index definitions of cmmg_fmu.physics.urodynamics (BOOI 20 and 40, BCI 100 and 150): they are
+criteria for human men, so a rat run is drawn at its own scale without them, saying so.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from ..physics.urodynamics import (  # noqa: E402
     CMH2O,
     from_samples,
 )
+from .figures import is_rat, number, wrap  # noqa: E402
 
 ML = 1e-6
 DAY_H = 24.0
@@ -42,7 +44,8 @@ def urodynamics_figures(result, out: Path) -> list[str]:
     if voids:
         obstructed = getattr(result.scenario, "obstruction", None) is not None
         label = "days since obstruction (tau)" if obstructed else "day of the run"
-        written.append(_nomogram(voids, flows, out / "pressure_flow_ics.png", label))
+        rat = is_rat(result.scenario.parameters)
+        written.append(_nomogram(voids, flows, out / "pressure_flow_ics.png", label, rat))
     span = max((r["tau_days"] for r in rows), default=0.0) - min(
         (r["tau_days"] for r in rows), default=0.0
     )
@@ -70,7 +73,6 @@ def _traced_voids(traces: dict) -> list[tuple[float, list[dict], dict]]:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -80,13 +82,14 @@ def _uroflow(flows, path: Path) -> Path:
     """Q against time from the start of flow; Qmax a dot, Qave a dashed line over the
     flow time."""
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
+    fig.subplots_adjust(left=0.1, right=0.97, bottom=0.12, top=0.92)
     for i, (day, void, m) in enumerate(flows):
         c = f"C{i % 10}"
         t = [s["time"] for s in void]
         ax.plot(t, [s["Q"] / ML for s in void], color=c, lw=1.5,
-                label=f"tau = {day:g} d: Qmax {m['Q_max'] / ML:.1f}, Qave "
-                f"{m['Q_mean'] / ML:.1f} ml/s, {m['volume'] / ML:.0f} ml in "
-                f"{m['duration']:.1f} s")  # fmt: skip
+                label=f"tau = {day:g} d: Qmax {number(m['Q_max'] / ML)}, Qave "
+                f"{number(m['Q_mean'] / ML)} ml/s, {number(m['volume'] / ML)} ml in "
+                f"{number(m['duration'])} s")  # fmt: skip
         ax.plot([m["time_to_Q_max"]], [m["Q_max"] / ML], "o", color=c)
         ax.hlines(m["Q_mean"] / ML, 0.0, m["duration"], colors=c, linestyles="--", lw=1)
     ax.set(
@@ -100,12 +103,42 @@ def _uroflow(flows, path: Path) -> Path:
     return _save(fig, path)
 
 
-def _nomogram(voids, flows, path: Path, label: str) -> Path:
+def _nomogram(voids, flows, path: Path, label: str, rat: bool) -> Path:
     """Pdet against Q on the ICS nomogram: every void's (Qmax, PdetQmax) a point coloured
-    by the time since the obstruction, the traced voids as loops."""
-    q_top = max(25.0, 1.1 * max(r["Q_max_ml_s"] for r in voids))
-    p_top = max(120.0, 1.1 * max(r["P_det_max_cmH2O"] for r in voids))
+    by the time since the obstruction, the traced voids as loops. For a rat, at the run's
+    own scale and without the human zones."""
     fig, ax = plt.subplots(figsize=(7, 6))
+    fig.subplots_adjust(left=0.11, right=0.98, bottom=0.09, top=0.9)
+    if rat:
+        q_top = 1.1 * max(r["Q_max_ml_s"] for r in voids)
+        p_top = 1.1 * max(r["P_det_max_cmH2O"] for r in voids)
+        title = ("pressure-flow of a rat (points: Qmax, PdetQmax; grey: traced voids); the "
+                 "ICS nomogram's zones are criteria for men and are not drawn")  # fmt: skip
+    else:
+        q_top = max(25.0, 1.1 * max(r["Q_max_ml_s"] for r in voids))
+        p_top = max(120.0, 1.1 * max(r["P_det_max_cmH2O"] for r in voids))
+        title = "pressure-flow on the ICS nomogram (points: Qmax, PdetQmax; grey: traced voids)"
+        _ics_zones(ax, q_top, p_top)
+    for _day, void, _m in flows:
+        ax.plot([s["Q"] / ML for s in void], [s["P"] / CMH2O for s in void], color="0.5",
+                lw=0.8)  # fmt: skip
+    taus = [r["tau_days"] for r in voids]
+    norm = colors.Normalize(min(taus), max(max(taus), min(taus) + 1e-9))
+    sc = ax.scatter([r["Q_max_ml_s"] for r in voids], [r["P_det_Q_max_cmH2O"] for r in voids],
+                    c=taus, cmap=cm.viridis, norm=norm, s=14, zorder=3)  # fmt: skip
+    fig.colorbar(sc, ax=ax, label=label)
+    ax.set(
+        xlim=(0.0, q_top),
+        ylim=(0.0, p_top),
+        xlabel="flow rate Q (ml/s)",
+        ylabel="detrusor pressure Pdet (cmH2O)",
+    )
+    ax.set_title(wrap(title, fig, 9, share=0.7), fontsize=9)  # the colour bar takes the rest
+    return _save(fig, path)
+
+
+def _ics_zones(ax, q_top: float, p_top: float) -> None:
+    """The ICS obstruction zones (BOOI) and contractility lines (BCI) of a nomogram."""
     q = [0.0, q_top]
     lo, hi = BOOI_LIMITS
     ax.fill_between(q, [hi + BOOI_FACTOR * x for x in q], p_top, color="tab:red", alpha=0.10)
@@ -122,23 +155,6 @@ def _nomogram(voids, flows, path: Path, label: str) -> Path:
     for limit in BCI_LIMITS:  # label each BCI line where it enters the plot
         y = min(limit - BCI_FACTOR * 1.0, 0.95 * p_top)
         ax.text((limit - y) / BCI_FACTOR + 0.3, y, f"BCI {limit:g}", fontsize=7, color="0.3")
-    for _day, void, _m in flows:
-        ax.plot([s["Q"] / ML for s in void], [s["P"] / CMH2O for s in void], color="0.5",
-                lw=0.8)  # fmt: skip
-    taus = [r["tau_days"] for r in voids]
-    norm = colors.Normalize(min(taus), max(max(taus), min(taus) + 1e-9))
-    sc = ax.scatter([r["Q_max_ml_s"] for r in voids], [r["P_det_Q_max_cmH2O"] for r in voids],
-                    c=taus, cmap=cm.viridis, norm=norm, s=14, zorder=3)  # fmt: skip
-    fig.colorbar(sc, ax=ax, label=label)
-    ax.set(
-        xlim=(0.0, q_top),
-        ylim=(0.0, p_top),
-        xlabel="flow rate Q (ml/s)",
-        ylabel="detrusor pressure Pdet (cmH2O)",
-        title="pressure-flow on the ICS nomogram (points: Qmax, PdetQmax; grey: traced voids)",
-    )
-    ax.title.set_fontsize(9)
-    return _save(fig, path)
 
 
 def _diary(voids, path: Path) -> Path:
@@ -149,7 +165,10 @@ def _diary(voids, path: Path) -> Path:
     weeks = [(first, min(first + 7.0, last + 1e-9))]
     if last - first > 7.0:
         weeks.append((max(last - 7.0, first + 7.0), last + 1e-9))
-    fig, axes = plt.subplots(len(weeks), 1, figsize=(10, 3.4 * len(weeks)), squeeze=False)
+    height = 3.4 * len(weeks)
+    fig, axes = plt.subplots(len(weeks), 1, figsize=(10, height), squeeze=False)
+    fig.subplots_adjust(left=0.07, right=0.98, bottom=0.35 / height, top=1 - 0.3 / height,
+                        hspace=0.9 / 3.4)  # fmt: skip
     for ax, (a, b) in zip(axes[:, 0], weeks, strict=True):
         week = [r for r in voids if a <= r["tau_days"] <= b]
         # clock hours since the midnight before the first void of the window
@@ -162,15 +181,19 @@ def _diary(voids, path: Path) -> Path:
         for d in range(n_days):  # nights 22:00-07:00
             ax.axvspan(d * DAY_H - 2.0, d * DAY_H + 7.0, color="0.92", lw=0)
             day = [v for xi, v in zip(x, vol, strict=True) if d * DAY_H <= xi < (d + 1) * DAY_H]
-            ax.text((d + 0.5) * DAY_H, 1.08 * top, f"{len(day)} voids\n{sum(day):.0f} ml",
+            voids_word = "void" if len(day) == 1 else "voids"
+            ax.text((d + 0.5) * DAY_H, 1.08 * top,
+                    f"{len(day)} {voids_word}\n{number(sum(day)) if day else 0} ml",
                     ha="center", va="center", fontsize=7)  # fmt: skip
         ax.bar(x, vol, width=0.6, color="C0", label="voided volume")
         ax.bar(x, res, width=0.6, bottom=vol, color="k", label="post-void residual")
+        # each day labelled with its tau, the days of the data (tau -6 ... 0, 48 ... 55)
+        first_day = round(t0 / DAY_H)
         ax.set_xticks([d * DAY_H for d in range(n_days + 1)])
-        ax.set_xticklabels([f"day {d + 1}" for d in range(n_days)] + [""], ha="left")
+        ax.set_xticklabels([f"tau {first_day + d} d" for d in range(n_days)] + [""], ha="left")
         ax.set_xticks([h for h in range(0, int(n_days * DAY_H) + 1, 6)], minor=True)
         ax.set(
-            xlim=(0.0, n_days * DAY_H),
+            xlim=(-2.0, n_days * DAY_H + 2.0),  # no bar on the frame
             ylim=(0.0, 1.18 * top),
             ylabel="volume (ml)",
             title=f"bladder diary, tau = {a:.1f} to {min(b, last):.1f} d "

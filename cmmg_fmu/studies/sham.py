@@ -96,7 +96,10 @@ def _plot(run: ShamRun, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, (ax_pv, ax_t) = plt.subplots(1, 2, figsize=(11, 4.5))
+    fig = plt.figure(figsize=(11, 5))
+    grid = fig.add_gridspec(3, 2, left=0.07, right=0.98, bottom=0.1, top=0.93, wspace=0.25,
+                            hspace=0.12)  # fmt: skip
+    ax_pv = fig.add_subplot(grid[:, 0])
     V = [r["V"] / ML for r in run.trace]
     P = [r["P"] / 1e3 for r in run.trace]
     ax_pv.plot(V, P)
@@ -104,12 +107,19 @@ def _plot(run: ShamRun, path: Path) -> None:
     last = run.voids[-1]["t_trigger"] if run.voids else 0.0
     window = [r for r in run.trace if last - 2.0 <= r["time"] <= last + 25.0]
     ts = [r["time"] - last for r in window]
-    ax_t.plot(ts, [r["P"] / 1e3 for r in window], label="P (kPa)")
-    ax_t.plot(ts, [r["Q"] / ML * 10 for r in window], label="Q (0.1 ml/s)")
-    ax_t.plot(ts, [r["V"] / ML for r in window], label="V (ml)")
-    ax_t.plot(ts, [r["S"] for r in window], label="S")
-    ax_t.set(xlabel="time since trigger (s)", title="last sham void (Fig. 15)")
-    ax_t.legend()
-    fig.tight_layout()
+    # one quantity per panel, each on its own labelled axis
+    panels = (
+        ("P", 1e3, "pressure P (kPa)"), ("Q", ML, "flow Q (ml/s)"), ("V", ML, "volume V (ml)")
+    )
+    axes = []
+    for i, (key, unit, label) in enumerate(panels):
+        ax = fig.add_subplot(grid[i, 1], sharex=axes[0] if axes else None)
+        ax.plot(ts, [r[key] / unit for r in window], color=f"C{i}")
+        ax.set_ylabel(label, fontsize=8)
+        axes.append(ax)
+    for ax in axes[:-1]:
+        ax.tick_params(labelbottom=False)
+    axes[0].set_title("last sham void (Fig. 15)")
+    axes[-1].set_xlabel("time since trigger (s)")
     fig.savefig(path, dpi=120)
     plt.close(fig)
