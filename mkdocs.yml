@@ -4,6 +4,8 @@ repo_url: https://github.com/cmmg-fmu/cmmg-fmu
 docs_dir: docs
 site_dir: site
 strict: true
+extra_css:
+  - stylesheets/extra.css
 theme:
   name: material
   features:

@@ -1,7 +1,7 @@
 """Couple CMMGBladder.fmu to a urethra FMU by hand with fmpy (Gauss-Seidel), one sham void.
 
-python examples/coupled_urethra.py out/CMMGBladder.fmu out/PURRUrethra.fmu
-(build both first: cmmg build --out out)
+python examples/coupled_urethra.py results/fmu/CMMGBladder.fmu results/fmu/PURRUrethra.fmu
+(build both first: cmmg build --out results/fmu)
 """
 
 import sys

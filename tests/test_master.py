@@ -127,17 +127,10 @@ def test_cmmg_run_writes_results_atomically(bladder_fmu, tmp_path, capsys):
     out = tmp_path / "results"
     assert main(["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu)]) == 0
     names = {p.name for p in out.iterdir()}
-    assert {
-        "cycles.csv",
-        "summary.json",
-        "radius.png",
-        "void_metrics.png",
-        "smc_growth.png",
-        "collagen.png",
-        "pv_loop.png",
-        "urodynamics.png",
-        "pressure_flow.png",
-    } <= names
+    # the key figures only (3 days: no 4-week row for model_vs_experiment.png); the rest are
+    # cmmg figures' (test_run_path.py)
+    assert {"cycles.csv", "summary.json", "radius.png", "void_metrics.png"} <= names
+    assert not names & {"smc_growth.png", "collagen.png", "pv_loop.png", "uroflow.png"}
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
     header = (out / "cycles.csv").read_text().splitlines()[0].split(",")
     for col in (

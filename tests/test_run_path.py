@@ -9,6 +9,7 @@ import csv
 import json
 import os
 import platform
+import shutil
 import signal
 import subprocess
 import sys
@@ -231,8 +232,21 @@ def test_every_file_of_a_run_reads_back(reference):
 
     traces = json.loads((out / "traces.json").read_text())
     assert sorted(map(float, traces)) == [-1.0, 7.0]
-    for png in FIGURES:
+    drawn = sorted(p.name for p in out.glob("*.png"))
+    assert drawn == ["radius.png", "void_metrics.png"]  # the key ones of an 8-day run
+    for png in drawn:
         assert_nontrivial_png(out / png)
+
+
+def test_cmmg_figures_draws_the_rest(reference, tmp_path, capsys):
+    """Every figure from the files of a finished run, the key ones drawn again."""
+    _, out = reference
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    assert main(["figures", str(copy)]) == 0
+    assert capsys.readouterr().out.startswith(f"{len(FIGURES)} figures drawn in {copy}: ")
+    for png in FIGURES:
+        assert_nontrivial_png(copy / png)
 
 
 def assert_nontrivial_png(path: Path, min_bytes: int = 10_000) -> None:

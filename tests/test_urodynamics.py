@@ -192,7 +192,8 @@ def test_bad_obstruction_steps_are_refused(steps):
 def human_adult(outlet_fmus, tmp_path_factory):
     sc = scenario.load(ROOT / "scenarios" / "human_adult.toml")
     result = master.run(sc, outlet_fmus / "CMMGBladder.fmu")
-    out = files.write_results(result, tmp_path_factory.mktemp("h") / "human_adult")
+    out = tmp_path_factory.mktemp("h") / "human_adult"
+    files.write_results(result, out, every_figure=True)
     return result, out
 
 

@@ -72,8 +72,8 @@ def _run_locked(args, sc, out: Path) -> int:
         return ""
 
     total = sc.sham_days + sc.days
-    # Figure workers started now import matplotlib while the run goes on (issue 15: the
-    # import and the 8 figures were most of a cached run's wall time).
+    # Figure workers started now import matplotlib while the run goes on, so that the key
+    # figures add about a second after it (benchmarks/figures.py).
     with contextlib.ExitStack() as stack:
         pool = stack.enter_context(figures.worker_pool()) if sc.figures else None
         try:

@@ -186,9 +186,12 @@ def write_failure(err: OSError, out_dir: str | Path) -> str:
     return f"cannot write the results to {out_dir}: {reason}{where}"
 
 
-def write_results(result: RunResult, out_dir: str | Path, replace: bool = True, pool=None) -> Path:
-    """Write cycles.csv, summary.json, traces.json and the figures into ``out_dir`` (the
-    figures drawn in ``pool``, a ``figures.worker_pool``, if given)."""
+def write_results(
+    result: RunResult, out_dir: str | Path, replace: bool = True, pool=None, every_figure=False
+) -> Path:
+    """Write cycles.csv, summary.json, traces.json and the key figures (``every_figure``:
+    all of them) into ``out_dir`` (the figures drawn in ``pool``, a ``figures.worker_pool``,
+    if given)."""
     with atomic_directory(out_dir, replace) as tmp:
         write_csv(tmp / "cycles.csv", result.rows)
         obstructed = result.scenario.obstruction is not None
@@ -203,9 +206,9 @@ def write_results(result: RunResult, out_dir: str | Path, replace: bool = True, 
         traces = {str(day): trace for day, trace in result.traces.items()}
         (tmp / "traces.json").write_text(json.dumps(traces))
         if result.scenario.figures:
-            from .figures import run_figures
+            from .figures import KEY_FIGURES, run_figures
 
-            run_figures(result, tmp, pool)
+            run_figures(result, tmp, pool, None if every_figure else KEY_FIGURES)
     return Path(out_dir)
 
 
