@@ -424,7 +424,7 @@ def test_ctrl_c_before_a_checkpoint_says_start_again_and_leaves_nothing(
     assert rc == 130
     assert err == [
         f"cmmg run: stopped by SIGINT; no checkpoint was written yet; start again with: "
-        f"cmmg run {path}"
+        f"cmmg run {path} --out {out}"  # the --out the user gave
     ]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sham.toml"]
 

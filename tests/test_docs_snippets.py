@@ -219,3 +219,17 @@ def test_the_quick_start_lists_the_figures_cmmg_run_and_cmmg_figures_draw():
     assert listed["key"] == list(figures.KEY_FIGURES)
     every = [*figures.FIGURES, *figures.CLINICAL_FIGURES]
     assert sorted(listed["key"] + listed["rest"]) == sorted(every)
+
+
+def test_a_default_simulate_fmu_run_misses_the_voids_as_fmpy_md_says(bladder_fmu):
+    """fmpy.md asks for output_interval because fmpy's default samples the DefaultExperiment
+    at most 1,000 times: one point every 256 s, a void lasts 12 s, and fmpy steps a
+    co-simulation FMU from one output point to the next."""
+    from fmpy import simulate_fmu
+
+    text = (ROOT / "docs" / "fmpy.md").read_text()
+    (every,) = re.findall(r"at no more than 1,000 points, one every (\d+) s", text)
+    result = simulate_fmu(str(bladder_fmu), output=["Q", "cycle_count"])
+    assert result["time"][1] - result["time"][0] == float(every)
+    assert result["cycle_count"][-1] == 2  # the two days' voids happened
+    assert result["Q"].max() == 0.0  # and fell between the output points

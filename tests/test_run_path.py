@@ -138,7 +138,7 @@ def test_a_failure_while_writing_leaves_no_result_and_the_old_one_intact(
     out = tmp_path / "out"
     argv = ["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu)]
 
-    def crash(result, directory, pool=None):
+    def crash(result, directory, *pool_and_names):
         assert (Path(directory) / "cycles.csv").exists()  # written, not yet in place
         raise OSError("disk full (simulated)")
 
@@ -158,7 +158,7 @@ import os, signal, sys
 from cmmg_fmu.results import figures
 from cmmg_fmu.cli import main
 
-def killed(result, directory, pool=None):  # the process dies with the tables written, figures not
+def killed(result, directory, *rest):  # the process dies with the tables written, figures not
     os.kill(os.getpid(), signal.SIGKILL)
 
 figures.run_figures = killed

@@ -320,8 +320,8 @@ def _small_multiples(traces, x_of, y_of, xlabel, ylabel, title, path, keep=None)
     fig, axes = plt.subplots(
         nrows, ncols, sharex=True, sharey=True, figsize=(width, height), squeeze=False
     )
-    title = wrap(title + " (grey: the other traced voids)", fig, 10)
-    top = 1.0 - (0.25 + 0.17 * (title.count("\n") + 1)) / height  # room for the title lines
+    title = wrap(title + (" (grey: the other traced voids)" if len(days) > 1 else ""), fig, 10)
+    top = 1.0 - (0.35 + 0.18 * (title.count("\n") + 1)) / height  # room for the title lines
     fig.subplots_adjust(left=0.7 / width, right=1 - 0.15 / width, bottom=0.55 / height, top=top,
                         wspace=0.08, hspace=0.3)  # fmt: skip
     data = {}
