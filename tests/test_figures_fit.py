@@ -138,7 +138,8 @@ def test_flat_limits_spans_a_tenth_of_the_value():
 
 
 @pytest.mark.parametrize(
-    ("value", "text"), [(0.0423, "0.0423"), (0.11147, "0.111"), (332.24, "332"), (20.4999, "20.5")]
+    ("value", "text"),
+    [(0.0423, "0.0423"), (0.11147, "0.111"), (332.24, "332"), (20.4999, "20.5"), (1472.4, "1472")],
 )
 def test_numbers_keep_three_significant_figures(value, text):
     assert figures.number(value) == text

@@ -75,8 +75,9 @@ def is_rat(parameters: str) -> bool:
 
 
 def number(x: float, digits: int = SIGNIFICANT) -> str:
-    """``x`` with ``digits`` significant figures: 0.0423, 332, 20.5 (never 0.0 for 0.04)."""
-    return f"{x:.{digits}g}"
+    """``x`` with ``digits`` significant figures: 0.0423, 332, 20.5 (never 0.0 for 0.04), and
+    a large number whole (1472, not 1.47e+03)."""
+    return f"{x:.0f}" if abs(x) >= 10**digits else f"{x:.{digits}g}"
 
 
 def context(result) -> Context:

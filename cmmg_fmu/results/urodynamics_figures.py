@@ -157,6 +157,11 @@ def _ics_zones(ax, q_top: float, p_top: float) -> None:
         ax.text((limit - y) / BCI_FACTOR + 0.3, y, f"BCI {limit:g}", fontsize=7, color="0.3")
 
 
+def _day(tau: float) -> str:
+    """A day to 0.1 d, without the "-0.0" of a day just before the obstruction."""
+    return f"{round(tau, 1) + 0.0:g}"
+
+
 def _diary(voids, path: Path) -> Path:
     """Frequency-volume chart: every void a bar at its clock time with its voided volume
     and the residual stacked on it (black), night hours shaded, voids and volume per day
@@ -196,7 +201,7 @@ def _diary(voids, path: Path) -> Path:
             xlim=(-2.0, n_days * DAY_H + 2.0),  # no bar on the frame
             ylim=(0.0, 1.18 * top),
             ylabel="volume (ml)",
-            title=f"bladder diary, tau = {a:.1f} to {min(b, last):.1f} d "
+            title=f"bladder diary, tau = {_day(a)} to {_day(min(b, last))} d "
             "(bars at the clock time of each void; ticks every 6 h, night 22-7 h shaded)",
         )
         ax.title.set_fontsize(9)
