@@ -73,7 +73,7 @@ def _run_locked(args, sc, out: Path) -> int:
 
     total = sc.sham_days + sc.days
     # Figure workers started now import matplotlib while the run goes on, so that the key
-    # figures add about a second after it (benchmarks/figures.py).
+    # figures add little after it (benchmarks/figures.py measures it).
     with contextlib.ExitStack() as stack:
         pool = stack.enter_context(figures.worker_pool()) if sc.figures else None
         try:
