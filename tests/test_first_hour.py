@@ -67,6 +67,19 @@ def test_figures_redraws_every_figure_of_a_finished_run(finished_run, elsewhere)
     assert sorted(names.split(", ")) == drawn
 
 
+def test_a_rat_runs_clinical_classes_say_they_are_criteria_for_men(finished_run):
+    from cmmg_fmu.results.files import NOT_A_RAT_CLASS, read_cycles
+
+    voids = [r for r in read_cycles(finished_run / "cycles.csv") if r["phase"] == "void"]
+    assert voids
+    for r in voids:
+        for key in ("BOOI_class", "BCI_class"):
+            klass = r[key].removesuffix(NOT_A_RAT_CLASS)
+            assert r[key].endswith(NOT_A_RAT_CLASS) and klass in {
+                "unobstructed", "equivocal", "obstructed", "weak", "normal", "strong"
+            }, r[key]  # fmt: skip
+
+
 def test_reproduce_finds_the_shipped_scenarios_and_uses_the_cached_fmu(elsewhere, tmp_path):
     """GF1-3 at full length (about half a minute of CPU each): from elsewhere, with no
     --dir and no --fmu, and no FMU built outside the cache."""

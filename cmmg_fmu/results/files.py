@@ -193,7 +193,7 @@ def write_results(
     all of them) into ``out_dir`` (the figures drawn in ``pool``, a ``figures.worker_pool``,
     if given)."""
     with atomic_directory(out_dir, replace) as tmp:
-        write_csv(tmp / "cycles.csv", result.rows)
+        write_csv(tmp / "cycles.csv", clinical_classes_worded(result.rows, result.scenario))
         obstructed = result.scenario.obstruction is not None
         summary = {
             "scenario": result.scenario.to_dict(),
@@ -210,6 +210,21 @@ def write_results(
 
             run_figures(result, tmp, pool, None if every_figure else KEY_FIGURES)
     return Path(out_dir)
+
+
+#: Said after a BOOI or BCI class of a rat's void in cycles.csv: the classes are criteria for men.
+NOT_A_RAT_CLASS = " (ICS criteria for men)"
+
+
+def clinical_classes_worded(rows: list[dict], scenario) -> list[dict]:
+    """The rows as cycles.csv holds them: for a rat parameter set, each BOOI and BCI class
+    says that it is a human criterion (the ICS nomogram's zones are men's)."""
+    from .figures import is_rat
+
+    if not is_rat(scenario.parameters):
+        return rows
+    keys = ("BOOI_class", "BCI_class")
+    return [r | {k: r[k] + NOT_A_RAT_CLASS for k in keys if r.get(k)} for r in rows]
 
 
 def read_cycles(path: str | Path) -> list[dict]:
