@@ -99,7 +99,7 @@ def test_every_figure_of_a_shipped_scenario_fits_and_rounds_nothing_away(
     assert sorted(written) == sorted(n for n, _, _ in drawn)
     assert {"void_metrics.png", "radius.png", "smc_growth.png", "collagen.png"} <= set(written)
     assert [p for _, _, found in drawn for p in found] == []
-    rat = is_rat(sc.parameters)
+    rat = is_rat(result)
     titles = {n: " ".join(t) for n, t, _ in drawn}
     for figure, text in titles.items():
         if not rat:  # the paper's figures are of rats

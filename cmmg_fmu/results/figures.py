@@ -66,12 +66,16 @@ class Context:
         return "tau (days; no obstruction in this run)"
 
 
-def is_rat(parameters: str) -> bool:
-    """Whether a parameter set is rat-sized (the paper's species): an unloaded radius under
-    1 cm (the sham rat's is 3.04 mm, the shipped human sets' over 2 cm)."""
+def is_rat(result) -> bool:
+    """Whether a run's bladder is rat-sized (the paper's species): an unloaded radius under
+    1 cm (the sham rat's is 3.04 mm, the shipped human sets' over 2 cm). From the values the
+    run used (summary.json's for a finished run), else from its parameter set."""
     from ..parameters import get
 
-    return get(parameters).value("R_0") < 0.01
+    r_0 = (getattr(result, "values", None) or {}).get("R_0")
+    if r_0 is None:
+        r_0 = get(result.scenario.parameters).value("R_0")
+    return r_0 < 0.01
 
 
 def number(x: float, digits: int = SIGNIFICANT) -> str:
@@ -109,7 +113,7 @@ def context(result) -> Context:
         urethra=urethra,
         experiment=experiment,
         targets=targets,
-        rat=is_rat(sc.parameters),
+        rat=is_rat(result),
     )
 
 
@@ -538,6 +542,7 @@ def figures_from_directory(directory: str | Path, pool=None) -> list[str]:
         rows=read_cycles(directory / "cycles.csv"),
         traces={float(day): trace for day, trace in traces.items()},
         scenario=Scenario(**summary["scenario"]),
+        values=summary.get("parameters"),
         data=summary.get("data"),
     )
     return run_figures(result, directory, pool, names=None)

@@ -193,7 +193,7 @@ def write_results(
     all of them) into ``out_dir`` (the figures drawn in ``pool``, a ``figures.worker_pool``,
     if given)."""
     with atomic_directory(out_dir, replace) as tmp:
-        write_csv(tmp / "cycles.csv", clinical_classes_worded(result.rows, result.scenario))
+        write_csv(tmp / "cycles.csv", clinical_classes_worded(result))
         obstructed = result.scenario.obstruction is not None
         summary = {
             "scenario": result.scenario.to_dict(),
@@ -216,15 +216,15 @@ def write_results(
 NOT_A_RAT_CLASS = " (ICS criteria for men)"
 
 
-def clinical_classes_worded(rows: list[dict], scenario) -> list[dict]:
+def clinical_classes_worded(result: RunResult) -> list[dict]:
     """The rows as cycles.csv holds them: for a rat parameter set, each BOOI and BCI class
     says that it is a human criterion (the ICS nomogram's zones are men's)."""
     from .figures import is_rat
 
-    if not is_rat(scenario.parameters):
-        return rows
+    if not is_rat(result):
+        return result.rows
     keys = ("BOOI_class", "BCI_class")
-    return [r | {k: r[k] + NOT_A_RAT_CLASS for k in keys if r.get(k)} for r in rows]
+    return [r | {k: r[k] + NOT_A_RAT_CLASS for k in keys if r.get(k)} for r in result.rows]
 
 
 def read_cycles(path: str | Path) -> list[dict]:

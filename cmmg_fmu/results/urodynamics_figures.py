@@ -44,7 +44,7 @@ def urodynamics_figures(result, out: Path) -> list[str]:
     if voids:
         obstructed = getattr(result.scenario, "obstruction", None) is not None
         label = "days since obstruction (tau)" if obstructed else "day of the run"
-        rat = is_rat(result.scenario.parameters)
+        rat = is_rat(result)
         written.append(_nomogram(voids, flows, out / "pressure_flow_ics.png", label, rat))
     span = max((r["tau_days"] for r in rows), default=0.0) - min(
         (r["tau_days"] for r in rows), default=0.0
