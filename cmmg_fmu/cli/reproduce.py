@@ -38,7 +38,7 @@ def register(sub) -> None:
         "write reproduction.md and reproduction.png: every quantity the paper states, against "
         "the model. Each scenario is a full 8-week G&R run through the FMU (boo_gf1: about 8 s "
         "of CPU, benchmarks/figures.py), so GF1-3 take tens of seconds on 2 workers and the "
-        "variants three times as long.",
+        "variants with them (nine runs) three times as long.",
     )
     p.add_argument("--out", required=True, help="directory for reproduction.md and .png")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of the cached build")
