@@ -9,6 +9,7 @@ import csv
 import json
 import os
 import platform
+import shutil
 import signal
 import subprocess
 import sys
@@ -137,7 +138,7 @@ def test_a_failure_while_writing_leaves_no_result_and_the_old_one_intact(
     out = tmp_path / "out"
     argv = ["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu)]
 
-    def crash(result, directory, pool=None):
+    def crash(result, directory, *pool_and_names):
         assert (Path(directory) / "cycles.csv").exists()  # written, not yet in place
         raise OSError("disk full (simulated)")
 
@@ -157,7 +158,7 @@ import os, signal, sys
 from cmmg_fmu.results import figures
 from cmmg_fmu.cli import main
 
-def killed(result, directory, pool=None):  # the process dies with the tables written, figures not
+def killed(result, directory, *rest):  # the process dies with the tables written, figures not
     os.kill(os.getpid(), signal.SIGKILL)
 
 figures.run_figures = killed
@@ -231,7 +232,9 @@ def test_every_file_of_a_run_reads_back(reference):
 
     traces = json.loads((out / "traces.json").read_text())
     assert sorted(map(float, traces)) == [-1.0, 7.0]
-    for png in FIGURES:
+    drawn = sorted(p.name for p in out.glob("*.png"))
+    assert drawn == ["radius.png", "void_metrics.png"]  # the key ones of an 8-day run
+    for png in drawn:
         assert_nontrivial_png(out / png)
 
 
@@ -283,6 +286,17 @@ def test_the_docs_lines_read_traces_csv(reference):
         assert len(names) == len(TRACE_HEADER), line
         for name, column in zip(names, columns, strict=True):
             assert list(map(float, table[name])) == list(column), (line, name)
+
+
+def test_cmmg_figures_draws_the_rest(reference, tmp_path, capsys):
+    """Every figure from the files of a finished run, the key ones drawn again."""
+    _, out = reference
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    assert main(["figures", str(copy)]) == 0
+    assert capsys.readouterr().out.startswith(f"{len(FIGURES)} figures drawn in {copy}: ")
+    for png in FIGURES:
+        assert_nontrivial_png(copy / png)
 
 
 def assert_nontrivial_png(path: Path, min_bytes: int = 10_000) -> None:

@@ -189,11 +189,14 @@ def write_failure(err: OSError, out_dir: str | Path) -> str:
     return f"cannot write the results to {out_dir}: {reason}{where}"
 
 
-def write_results(result: RunResult, out_dir: str | Path, replace: bool = True, pool=None) -> Path:
-    """Write cycles.csv, summary.json, traces.json, traces.csv and the figures into
-    ``out_dir`` (the figures drawn in ``pool``, a ``figures.worker_pool``, if given)."""
+def write_results(
+    result: RunResult, out_dir: str | Path, replace: bool = True, pool=None, every_figure=False
+) -> Path:
+    """Write cycles.csv, summary.json, traces.json, traces.csv and the key
+    figures (``every_figure``: all of them) into ``out_dir`` (the figures drawn in ``pool``,
+    a ``figures.worker_pool``, if given)."""
     with atomic_directory(out_dir, replace) as tmp:
-        write_csv(tmp / "cycles.csv", result.rows)
+        write_csv(tmp / "cycles.csv", clinical_classes_worded(result))
         obstructed = result.scenario.obstruction is not None
         summary = {
             "scenario": result.scenario.to_dict(),
@@ -207,10 +210,25 @@ def write_results(result: RunResult, out_dir: str | Path, replace: bool = True, 
         (tmp / "traces.json").write_text(json.dumps(traces))
         write_traces_csv(tmp / "traces.csv", result.traces)
         if result.scenario.figures:
-            from .figures import run_figures
+            from .figures import KEY_FIGURES, run_figures
 
-            run_figures(result, tmp, pool)
+            run_figures(result, tmp, pool, None if every_figure else KEY_FIGURES)
     return Path(out_dir)
+
+
+#: Said after a BOOI or BCI class of a rat's void in cycles.csv: the classes are criteria for men.
+NOT_A_RAT_CLASS = " (ICS criteria for men)"
+
+
+def clinical_classes_worded(result: RunResult) -> list[dict]:
+    """The rows as cycles.csv holds them: for a rat parameter set, each BOOI and BCI class
+    says that it is a human criterion (the ICS nomogram's zones are men's)."""
+    from .figures import is_rat
+
+    if not is_rat(result):
+        return result.rows
+    keys = ("BOOI_class", "BCI_class")
+    return [r | {k: r[k] + NOT_A_RAT_CLASS for k in keys if r.get(k)} for r in result.rows]
 
 
 def read_cycles(path: str | Path) -> list[dict]:
