@@ -56,13 +56,18 @@ EXCERPTS = {
     "calibration.md: round 1: time unit 33.191 d, P_c^BOO 7843.0 Pa,",
     "engines.md: PYTHONPATH=. python benchmarks/engines.py --repe",
     "fmi.md: export LD_LIBRARY_PATH=/opt/python3.11/lib     #",
-    "performance.md: python benchmarks/suite.py --out results/benchma",
-    "performance.md: python benchmarks/cli_run.py --repeat 5",
     "sweeps.md: cmmg sweep scenarios/sweeps/boo_sobol.toml --out",
     "sweeps.md: cmmg sweep scenarios/sweeps/boo_sobol.toml --out (2)",
-    "sweeps.md: dask scheduler --port 8786 &",
     "sweeps.md: from dask_jobqueue import SLURMCluster",
     "sweeps.md: name = \"boo_sobol\"",
+    "engines.md: PYTHONPATH=. python benchmarks/fmi3.py",
+    "fmi.md: slave.instantiate(earlyReturnAllowed=True)",
+    "performance.md: python benchmarks/kernel.py --repeats 3 --base D",
+    "performance.md: boo_gf1, in-process G&R run, medians of 3 (CPU =",
+    "quickstart.md: traces = pandas.read_csv(\"results/boo_gf1/traces",
+    "ssp.md: pytest -n 0 tests/test_ssp_readers.py -q",
+    "sweeps.md: dask scheduler --interface ib0 --port 8786 --das",
+    "sweeps.md: dask scheduler --host 127.0.0.1 --port 8786 --da",
 }  # fmt: skip
 
 

@@ -270,7 +270,7 @@ def test_the_docs_lines_read_traces_csv(reference):
 
     _, out = reference
     page = (ROOT / "docs" / "quickstart.md").read_text()
-    block = page.split("<!-- traces-readers -->\n```python\n", 1)[1].split("```", 1)[0]
+    block = page.split("runs these lines on a run's traces.csv -->\n```python\n", 1)[1].split("```", 1)[0]
     lines = [line.split("  #")[0] for line in block.splitlines()]
     assert len(lines) == 3
     with open(out / "traces.csv", newline="") as f:
