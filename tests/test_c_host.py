@@ -98,3 +98,27 @@ def test_wrong_pythonhome_is_an_error_not_an_abort(c_host, unzipped, bladder_fmu
     assert done.returncode == 3, done.stdout + done.stderr  # fmi2Instantiate returned NULL
     assert f"fmu-log Error logStatusError: fmi2Instantiate: PYTHONHOME={tmp_path}" in done.stderr
     assert "has no Python" in done.stderr
+
+
+def test_instances_freed_after_python_is_finalized_do_not_crash_the_host(
+    c_host, unzipped, bladder_fmu
+):
+    """A host that embeds Python may free its FMUs after Py_FinalizeEx (OMSimulator does, from
+    a C++ static destructor): pythonfmu would take the GIL of an interpreter that is gone, a
+    segmentation fault at exit. The shim refuses the doStep with fmi2Error and a message,
+    leaks the instance in fmi2FreeInstance (called here from atexit) and the host exits 0."""
+    md = read_model_description(str(bladder_fmu))
+    args = [md.coSimulation.modelIdentifier, md.guid, repr(STEP), "3"]
+    done = subprocess.run(
+        [str(c_host), "--free-after-finalize", unzipped, *args],
+        capture_output=True,
+        text=True,
+        env={},
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert done.stdout.splitlines() == ["after_finalize_doStep=3", "status=ok"]  # fmi2Error
+    gone = "the Python interpreter this FMU runs in has been finalized"
+    assert f"fmu-log Error logStatusError: fmi2DoStep refused: {gone}" in done.stderr
+    assert f"fmu-log Warning logStatusWarning: fmi2FreeInstance refused: {gone}" in done.stderr

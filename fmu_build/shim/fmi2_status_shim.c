@@ -30,6 +30,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 
 #ifndef SHIM_PYTHON_VERSION
 #error "SHIM_PYTHON_VERSION (e.g. \"3.11\", the Python the FMU was built with) must be defined"
@@ -294,6 +295,9 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName,
 
 /* ---- Call protocol ------------------------------------------------------------------------ */
 
+static int python_alive(void);
+static void log_python_gone(const ShimInstance *s, fmi2Status status, const char *function);
+
 enum { REFUSED_IN_ERROR_STATE = 0, ALLOWED_IN_ERROR_STATE = 1 };
 
 /* Returns nonzero if the inner function may be called; logs why not otherwise. */
@@ -301,6 +305,10 @@ static int enter(ShimInstance *s, const char *function, int allowedInErrorState)
 {
     if (s == NULL) {
         return 0; /* no instance, hence no logger to tell */
+    }
+    if (!python_alive()) {
+        log_python_gone(s, fmi2Error, function);
+        return 0;
     }
     if (s->innerBroken) {
         shim_log(&s->host, s->instanceName, fmi2Error,
@@ -565,6 +573,310 @@ static void *default_allocate(size_t count, size_t size)
     return calloc(count, size);
 }
 
+/* ---- The interpreter's lifetime ----------------------------------------------------------- */
+
+/* pythonfmu takes the GIL with PyGILState_Ensure in every call. After Py_FinalizeEx (a host that
+ * frees its FMUs from a C++ static destructor or an atexit handler, as OMSimulator does) that
+ * dereferences the interpreter that is gone (PyThreadState_New(interp=0x0)): a crash at exit.
+ * Once Python has run, every entry point first asks whether it still does, and refuses (or, in
+ * fmi2FreeInstance, leaks) if not. */
+
+static int (*py_is_initialized)(void) = NULL;
+static int (*py_is_finalizing)(void) = NULL;
+static int python_has_run = 0;
+
+static void resolve_python_liveness(void)
+{
+    void *symbol = python_symbol("Py_IsInitialized");
+    memcpy(&py_is_initialized, &symbol, sizeof symbol);
+    symbol = python_symbol("Py_IsFinalizing"); /* public from 3.13 */
+    if (symbol == NULL) {
+        symbol = python_symbol("_Py_IsFinalizing");
+    }
+    memcpy(&py_is_finalizing, &symbol, sizeof symbol);
+}
+
+/* Nonzero while the interpreter this FMU runs in is usable. */
+static int python_alive(void)
+{
+    if (!python_has_run || py_is_initialized == NULL) {
+        return 1; /* before the first fmi2Instantiate nothing of Python is called */
+    }
+    return py_is_initialized() && (py_is_finalizing == NULL || !py_is_finalizing());
+}
+
+
+/* A logger that is a Python function (fmpy's is a ctypes callback, in memory of no loaded
+ * object) needs the interpreter too; then the reason goes to stderr instead. */
+static void log_python_gone(const ShimInstance *s, fmi2Status status, const char *function)
+{
+    static const char format[] =
+        "%s refused: the Python interpreter this FMU runs in has been finalized (Py_FinalizeEx "
+        "ran, e.g. at process exit); free FMU instances before the interpreter shuts down";
+    Dl_info info;
+    void *logger = NULL;
+    memcpy(&logger, &s->host.logger, sizeof logger);
+    if (logger != NULL && dladdr(logger, &info) != 0 && info.dli_fname != NULL) {
+        shim_log(&s->host, s->instanceName, status, format, function);
+    } else {
+        fprintf(stderr, "%s: ", s->instanceName);
+        fprintf(stderr, format, function);
+        fputc('\n', stderr);
+    }
+}
+
+/* ---- The resource location ---------------------------------------------------------------- */
+
+static int hex_digit(char c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+
+/* The file system path of a "file:" URI (RFC 8089 over RFC 3986): "file:///p", "file://localhost/p"
+ * or "file:/p", percent-escapes decoded. A resource location has no query or fragment, so '?' and
+ * '#' are path characters here, which is also what a host that does not encode them means.
+ * Returns a malloc'd path, or NULL with the reason in `why`. pythonfmu itself only strips
+ * "file://" and turns "%20" into a space: fmpy's pathlib-encoded URI of a directory with a
+ * non-ASCII letter, '#', '%' or ';' then names no directory, and pythonfmu crashes. */
+static char *resource_path(const char *uri, const char **why)
+{
+    const char *rest = NULL;
+    if (strncmp(uri, "file:///", 8) == 0) {
+        rest = uri + 7;
+    } else if (strncmp(uri, "file://localhost/", 17) == 0) {
+        rest = uri + 16;
+    } else if (strncmp(uri, "file:/", 6) == 0 && uri[6] != '/') {
+        rest = uri + 5;
+    } else {
+        *why = "is not a file URI of an absolute local path (file:///...)";
+        return NULL;
+    }
+    char *path = malloc(strlen(rest) + 1);
+    if (path == NULL) {
+        *why = "cannot be decoded: out of memory";
+        return NULL;
+    }
+    char *out = path;
+    for (const char *in = rest; *in != '\0'; ++in) {
+        if (*in != '%') {
+            *out++ = *in;
+            continue;
+        }
+        int high = hex_digit(in[1]);
+        int low = high < 0 ? -1 : hex_digit(in[2]);
+        if (low < 0 || (high == 0 && low == 0)) {
+            free(path);
+            *why = "has a '%' that is not a percent-escape of a byte other than NUL";
+            return NULL;
+        }
+        *out++ = (char)(high * 16 + low);
+        in += 2;
+    }
+    *out = '\0';
+    while (out > path + 1 && out[-1] == '/') { /* "resources/" is the same directory */
+        *--out = '\0';
+    }
+    return path;
+}
+
+/* pythonfmu turns every "%20" of what it is given into a space and drops a "file://": a path
+ * containing either would reach it changed. */
+static int pythonfmu_keeps(const char *path)
+{
+    return strstr(path, "%20") == NULL && strstr(path, "file://") == NULL;
+}
+
+static int regular_file(const char *path)
+{
+    struct stat st;
+    return stat(path, &st) == 0 && S_ISREG(st.st_mode);
+}
+
+/* The first line of resources/slavemodule.txt, if it is a Python identifier (ASCII). */
+static int read_slave_module(const char *resources, char *module, size_t size)
+{
+    char path[4096];
+    if ((size_t)snprintf(path, sizeof path, "%s/slavemodule.txt", resources) >= sizeof path ||
+        !regular_file(path)) {
+        return 0;
+    }
+    FILE *file = fopen(path, "r");
+    if (file == NULL) {
+        return 0;
+    }
+    int got = fgets(module, (int)size, file) != NULL;
+    fclose(file);
+    if (!got) {
+        return 0;
+    }
+    module[strcspn(module, "\r\n")] = '\0';
+    if (module[0] == '\0' || (module[0] >= '0' && module[0] <= '9')) {
+        return 0;
+    }
+    for (const char *c = module; *c != '\0'; ++c) {
+        if (!(*c == '_' || (*c >= 'a' && *c <= 'z') || (*c >= 'A' && *c <= 'Z') ||
+              (*c >= '0' && *c <= '9'))) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* ---- The slave module, imported before pythonfmu is called ------------------------------- */
+
+/* pythonfmu 0.7.0 imports the module and takes its class without checking either result, then
+ * calls PyObject_Call on NULL: a missing module, an import error in it or a missing class is a
+ * segmentation fault of the host. The shim imports the module itself under the GIL first
+ * (pythonfmu then finds it in sys.modules) and logs what Python said if it fails. */
+
+typedef void *PyObj;
+
+static char *python_error_text(void)
+{
+    void (*fetch)(PyObj *, PyObj *, PyObj *) = NULL;
+    PyObj (*to_str)(PyObj) = NULL;
+    const char *(*as_utf8)(PyObj) = NULL;
+    void (*decref)(PyObj) = NULL;
+    void (*clear)(void) = NULL;
+    const char *names[] = {"PyErr_Fetch", "PyObject_Str", "PyUnicode_AsUTF8", "Py_DecRef",
+                           "PyErr_Clear"};
+    void *targets[] = {&fetch, &to_str, &as_utf8, &decref, &clear};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; ++i) {
+        void *symbol = python_symbol(names[i]);
+        if (symbol == NULL) {
+            return NULL;
+        }
+        memcpy(targets[i], &symbol, sizeof symbol);
+    }
+    PyObj type = NULL, value = NULL, traceback = NULL;
+    fetch(&type, &value, &traceback);
+    char *text = NULL;
+    PyObj str = value != NULL ? to_str(value) : NULL;
+    const char *utf8 = str != NULL ? as_utf8(str) : NULL;
+    if (utf8 != NULL) {
+        text = malloc(strlen(utf8) + 1);
+        if (text != NULL) {
+            strcpy(text, utf8);
+        }
+    }
+    clear();
+    PyObj owned[] = {str, type, value, traceback};
+    for (size_t i = 0; i < sizeof owned / sizeof owned[0]; ++i) {
+        if (owned[i] != NULL) {
+            decref(owned[i]);
+        }
+    }
+    return text;
+}
+
+/* 1 if `module` imports from `resources` (then cached in sys.modules), else 0 with a logged reason. */
+static int import_slave(const fmi2CallbackFunctions *host, const char *name,
+                        const char *resources, const char *module)
+{
+    int (*ensure)(void) = NULL;
+    void (*release)(int) = NULL;
+    PyObj (*sys_get)(const char *) = NULL;
+    PyObj (*from_string)(const char *) = NULL;
+    int (*insert)(PyObj, long, PyObj) = NULL;
+    PyObj (*get_item)(PyObj, long) = NULL;
+    int (*del_item)(PyObj, long) = NULL;
+    PyObj (*import)(const char *) = NULL;
+    void (*decref)(PyObj) = NULL;
+    const char *names[] = {"PyGILState_Ensure", "PyGILState_Release", "PySys_GetObject",
+                           "PyUnicode_FromString", "PyList_Insert", "PyList_GetItem",
+                           "PySequence_DelItem", "PyImport_ImportModule", "Py_DecRef"};
+    void *targets[] = {&ensure, &release, &sys_get, &from_string, &insert, &get_item,
+                       &del_item, &import, &decref};
+    for (size_t i = 0; i < sizeof names / sizeof names[0]; ++i) {
+        void *symbol = python_symbol(names[i]);
+        if (symbol == NULL) {
+            shim_log(host, name, fmi2Error, "fmi2Instantiate: libpython lacks %s", names[i]);
+            return 0;
+        }
+        memcpy(targets[i], &symbol, sizeof symbol);
+    }
+    int gil = ensure();
+    int ok = 0;
+    char *error = NULL;
+    PyObj entry = from_string(resources); /* as pythonfmu converts it: strict UTF-8 */
+    PyObj path = sys_get("path");         /* borrowed */
+    if (entry == NULL) {
+        error = python_error_text();
+        shim_log(host, name, fmi2Error,
+                 "fmi2Instantiate: the resource directory %s is not valid UTF-8, which pythonfmu "
+                 "requires (%s)",
+                 resources, error == NULL ? "?" : error);
+    } else if (path == NULL || insert(path, 0, entry) != 0) {
+        error = python_error_text();
+        shim_log(host, name, fmi2Error, "fmi2Instantiate: cannot extend sys.path (%s)",
+                 error == NULL ? "?" : error);
+    } else {
+        PyObj imported = import(module);
+        if (imported == NULL) {
+            error = python_error_text();
+            shim_log(host, name, fmi2Error,
+                     "fmi2Instantiate: the slave module %s (resources/%s.py) does not import: %s",
+                     module, module, error == NULL ? "?" : error);
+        } else {
+            decref(imported);
+            ok = 1;
+        }
+        if (get_item(path, 0) == entry) { /* pythonfmu adds the directory itself */
+            del_item(path, 0);
+        }
+    }
+    if (entry != NULL) {
+        decref(entry);
+    }
+    free(error);
+    release(gil);
+    return ok;
+}
+
+/* The resource location as the path pythonfmu will use, checked so that pythonfmu cannot fail
+ * on it; NULL (after logging why) if it is not usable. */
+static char *checked_resources(const fmi2CallbackFunctions *host, const char *name,
+                               const char *uri)
+{
+    const char *why = NULL;
+    char *resources = resource_path(uri, &why);
+    if (resources == NULL) {
+        shim_log(host, name, fmi2Error, "fmi2Instantiate: fmuResourceLocation %s %s", uri, why);
+        return NULL;
+    }
+    char module[256];
+    char source[4096 + 300];
+    struct stat st;
+    if (stat(resources, &st) != 0 || !S_ISDIR(st.st_mode)) {
+        shim_log(host, name, fmi2Error,
+                 "fmi2Instantiate: fmuResourceLocation %s names %s, which is no directory", uri,
+                 resources);
+    } else if (!pythonfmu_keeps(resources)) {
+        shim_log(host, name, fmi2Error,
+                 "fmi2Instantiate: the resource directory %s contains \"%%20\" or \"file://\", "
+                 "which pythonfmu would rewrite; unzip the FMU elsewhere",
+                 resources);
+    } else if (!read_slave_module(resources, module, sizeof module)) {
+        shim_log(host, name, fmi2Error,
+                 "fmi2Instantiate: %s/slavemodule.txt is missing or its first line is not a "
+                 "Python module name",
+                 resources);
+    } else if ((size_t)snprintf(source, sizeof source, "%s/%s.py", resources, module) >=
+                   sizeof source ||
+               !regular_file(source)) {
+        shim_log(host, name, fmi2Error,
+                 "fmi2Instantiate: the slave module %s named by slavemodule.txt has no file %s",
+                 module, source);
+    } else if (import_slave(host, name, resources, module)) {
+        return resources;
+    }
+    free(resources);
+    return NULL;
+}
+
 /* ---- Exported FMI 2.0 functions ----------------------------------------------------------- */
 
 SHIM_EXPORT const char *fmi2GetTypesPlatform(void)
@@ -618,8 +930,22 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     s->instanceName = nameCopy;
     s->host = *functions;
     s->debugLogging = loggingOn == fmi2True;
-    if (!ensure_python(&s->host, s->instanceName) ||
-        !load_inner(&s->api, &s->host, s->instanceName)) {
+    if (!python_alive()) { /* starting a second interpreter would not bring the first back */
+        log_python_gone(s, fmi2Error, "fmi2Instantiate");
+        free_shim(s);
+        return NULL;
+    }
+    if (!ensure_python(&s->host, s->instanceName)) {
+        free_shim(s);
+        return NULL;
+    }
+    pthread_mutex_lock(&python_lock);
+    resolve_python_liveness();
+    python_has_run = 1;
+    pthread_mutex_unlock(&python_lock);
+    char *resources = checked_resources(&s->host, s->instanceName, fmuResourceLocation);
+    if (resources == NULL || !load_inner(&s->api, &s->host, s->instanceName)) {
+        free(resources);
         free_shim(s);
         return NULL;
     }
@@ -632,8 +958,10 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     s->innerCallbacks.componentEnvironment = s;
 
     /* The inner instance always logs everything; the shim decides what reaches the host. */
-    s->inner = s->api.Instantiate(s->instanceName, fmuType, fmuGUID, fmuResourceLocation,
+    /* A plain path, which pythonfmu passes on unchanged (checked_resources). */
+    s->inner = s->api.Instantiate(s->instanceName, fmuType, fmuGUID, resources,
                                   &s->innerCallbacks, visible, fmi2True);
+    free(resources);
     if (s->inner == NULL) {
         shim_log(&s->host, s->instanceName, fmi2Error,
                  "fmi2Instantiate: the Python slave could not be instantiated");
@@ -664,6 +992,14 @@ SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
 {
     ShimInstance *s = c;
     if (s == NULL) {
+        return;
+    }
+    if (!python_alive()) {
+        /* The inner instance's Python objects went with the interpreter; freeing them would
+         * crash the host. Its memory is leaked, at exit. */
+        log_python_gone(s, fmi2Warning, "fmi2FreeInstance");
+        count_instance(-1, NULL);
+        free_shim(s);
         return;
     }
     if (!s->innerBroken && flush_log_queue(s) == fmi2Fatal) {
