@@ -217,3 +217,52 @@ def main_in_process(argv: list[str]) -> int:
     from cmmg_fmu.cli import main
 
     return main(argv)
+
+
+PLAIN_HOST = """
+import os, signal, sys, threading
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+signal.signal(signal.SIGINT, signal.default_int_handler)  # a console script's
+fmu, where = sys.argv[1:3]
+md = read_model_description(fmu)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmu, where),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="plain")
+slave.instantiate()
+slave.setupExperiment(startTime=0.0)
+slave.enterInitializationMode()
+slave.exitInitializationMode()
+slave.doStep(0.0, 1.0)
+threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
+try:
+    slave.doStep(1.0, 60 * 86400.0)  # 60 sham voids: far longer than 0.05 s
+    print("not interrupted")
+except KeyboardInterrupt as err:
+    print("interrupted in", err.__traceback__.tb_next.tb_frame.f_code.co_filename)
+print("voids", slave.getInteger([vr["cycle_count"]])[0])
+slave.doStep(1.0 + 60 * 86400.0, 2 * 86400.0)
+print("voids", slave.getInteger([vr["cycle_count"]])[0])
+slave.reset()
+slave.terminate()
+slave.freeInstance()
+"""
+
+
+def test_ctrl_c_in_a_plain_fmpy_host_arrives_after_the_do_step(bladder_fmu, tmp_path):
+    """With no host of ours holding the signal back, KeyboardInterrupt was raised inside the
+    slave's do_step: pythonfmu made it fmi2Fatal and the instance was lost (reset refused).
+    The slave records it and the shim raises it again after pythonfmu has returned: the step
+    runs to its end, the host gets KeyboardInterrupt in its own code (fmpy's wrapper), and the
+    instance steps on."""
+    done = subprocess.run(
+        [sys.executable, "-c", PLAIN_HOST, str(bladder_fmu), str(tmp_path / "fmu")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0].startswith("interrupted in ") and lines[0].endswith("fmpy/fmi2.py"), lines
+    assert lines[1:] == ["voids 60", "voids 62"]  # one sham void a day, the 60 days complete

@@ -72,8 +72,10 @@ def test_a_percent_encoded_resource_uri_names_its_directory(bladder_fmu, tmp_pat
     [
         ("no slavemodule.txt", "slavemodule.txt is missing or its first line is not a Python"),
         ("names a missing module", "the slave module not_there named by slavemodule.txt has no"),
-        ("names a module that raises", "the slave module raises (resources/raises.py) does not "
-         "import: boom"),
+        (
+            "names a module that raises",
+            "the slave module raises (resources/raises.py) does not import: boom",
+        ),
     ],
 )
 def test_broken_resources_give_null_and_a_message(bladder_fmu, tmp_path, edit, message):
@@ -88,4 +90,4 @@ def test_a_path_pythonfmu_would_rewrite_is_refused(bladder_fmu, tmp_path):
     done = _instantiate(bladder_fmu, tmp_path / "x%20y")
     assert done.returncode == 0, done.stderr
     assert done.stdout.splitlines()[-1] == "refused"
-    assert "contains \"%20\" or \"file://\", which pythonfmu would rewrite" in done.stdout
+    assert 'contains "%20" or "file://", which pythonfmu would rewrite' in done.stdout

@@ -1,20 +1,129 @@
 """The base of our slaves: no exception reaches pythonfmu, where any exception is fatal for
 the instance. A refused call logs at error status, which the status shim
-(fmu_build/shim/fmi2_status_shim.c) returns to the host as fmi2Error."""
+(fmu_build/shim/fmi2_status_shim.c) returns to the host as fmi2Error.
+
+Every entry point pythonfmu calls is wrapped here (``__init_subclass__``), so that whatever a
+subclass defines, a BaseException (SystemExit, KeyboardInterrupt, MemoryError) becomes a
+logged error, not fmi2Fatal. Ctrl-C in a host that is plain Python (fmpy alone) raises
+KeyboardInterrupt in the main thread wherever Python code runs, i.e. inside the slave: during
+the calls that take long (``_HOLDS_SIGINT``) the slave only records SIGINT and hands it on when
+the call has finished, through the shim (``INTERRUPT_CATEGORY``), which raises it again in the
+host after pythonfmu has returned.
+"""
 
 from __future__ import annotations
 
+import functools
 import json
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 from .pythonfmu_api import Fmi2Slave, Fmi2Status
+
+#: The log category by which the slave asks the status shim to raise SIGINT in the host once
+#: the call has returned (the shim's inner_logger looks for it).
+INTERRUPT_CATEGORY = "cmmgInterrupt"
+
+#: Entry points of pythonfmu's binary and what each returns when it fails.
+_ENTRY_POINTS: dict[str, Callable] = {
+    "setup_experiment": lambda *args: None,
+    "enter_initialization_mode": lambda *args: None,
+    "exit_initialization_mode": lambda *args: None,
+    "do_step": lambda *args: True,
+    "terminate": lambda *args: None,
+    "get_real": lambda vrs: [0.0] * len(vrs),
+    "get_integer": lambda vrs: [0] * len(vrs),
+    "get_boolean": lambda vrs: [False] * len(vrs),
+    "get_string": lambda vrs: [""] * len(vrs),
+    "set_real": lambda *args: None,
+    "set_integer": lambda *args: None,
+    "set_boolean": lambda *args: None,
+    "set_string": lambda *args: None,
+    "_get_fmu_state": lambda: {"invalid": "the state could not be saved"},
+    "_set_fmu_state": lambda state: None,
+}
+
+#: The calls that can take long enough for a Ctrl-C to land in them (a doStep may run for
+#: days of model time; initialisation and restoring build a cycle); the short accessors only
+#: catch it, since swapping the handler would cost more than they do.
+_HOLDS_SIGINT = frozenset({"do_step", "exit_initialization_mode", "_set_fmu_state"})
+
+
+def _entry_point(name: str, method: Callable) -> Callable:
+    fallback = _ENTRY_POINTS[name]
+    holds = name in _HOLDS_SIGINT
+
+    @functools.wraps(method)
+    def entry(self, *args):
+        with self._sigint_held() if holds else _nothing_held():
+            try:
+                return method(self, *args)
+            except BaseException as err:  # noqa: BLE001 - pythonfmu makes any exception fatal
+                if isinstance(err, KeyboardInterrupt):
+                    self._hand_on_interrupt()
+                self._error(f"{name} failed: {type(err).__name__}: {err}")
+                return fallback(*args)
+
+    entry._guarded = True
+    return entry
+
+
+@contextmanager
+def _nothing_held() -> Iterator[None]:
+    yield
 
 
 class GuardedSlave(Fmi2Slave):
     """pythonfmu's value accessors and state decoding, with a host's mistakes (an unknown
     value reference, a wrong type, bytes that are no state of ours) made errors."""
 
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        # pythonfmu's binary passes its logger; a slave made in-process has no shim behind it.
+        self._behind_shim = "logger" in kwargs
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        for name in _ENTRY_POINTS:
+            method = cls.__dict__.get(name)
+            if method is not None and not getattr(method, "_guarded", False):
+                setattr(cls, name, _entry_point(name, method))
+
     def _error(self, message: str) -> None:
         self.log(message, Fmi2Status.error)
+
+    @contextmanager
+    def _sigint_held(self) -> Iterator[None]:
+        """SIGINT recorded, not raised, inside the block; handed on after it."""
+        if threading.current_thread() is not threading.main_thread():
+            yield  # Python runs signal handlers in the main thread only
+            return
+        previous = signal.getsignal(signal.SIGINT)
+        if not callable(previous):  # SIG_IGN or SIG_DFL: Python raises nothing
+            yield
+            return
+        caught: list[int] = []
+        signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+            if caught:
+                self._hand_on_interrupt()
+
+    def _hand_on_interrupt(self) -> None:
+        """Have SIGINT delivered to the host after this call: by the shim once pythonfmu has
+        returned, or, in-process, right away (this call's work is done or refused)."""
+        if self._behind_shim:
+            self.log(
+                "SIGINT during the call; raised again in the host after it",
+                Fmi2Status.ok,
+                INTERRUPT_CATEGORY,
+            )
+        else:
+            signal.raise_signal(signal.SIGINT)
 
     def _guarded(self, method, vrs, *args):
         try:
@@ -54,3 +163,8 @@ class GuardedSlave(Fmi2Slave):
             return json.loads(state.decode("utf-8"))
         except (UnicodeDecodeError, ValueError, RecursionError) as err:
             return {"invalid": f"not a serialized state of this FMU ({err})"}
+
+
+for _name in ("get_real", "get_integer", "get_boolean", "get_string",
+              "set_real", "set_integer", "set_boolean", "set_string"):  # fmt: skip
+    setattr(GuardedSlave, _name, _entry_point(_name, GuardedSlave.__dict__[_name]))

@@ -25,6 +25,7 @@
 
 #include <dlfcn.h>
 #include <pthread.h>
+#include <signal.h>
 #include <stdarg.h>
 #include <stddef.h>
 #include <stdio.h>
@@ -193,6 +194,9 @@ typedef struct {
      * dangling pointers; any later inner call, including fmi2Reset and fmi2FreeInstance, would
      * touch freed memory. Such an instance is never called into again. */
     int innerBroken;
+    /* The slave recorded a SIGINT during the call (guarded.py's INTERRUPT_CATEGORY): raised
+     * again in the host once pythonfmu has returned, where Python code of the host runs. */
+    int interruptPending;
 } ShimInstance;
 
 /* Any object inside this library; dladdr on it names the file this code was loaded from. */
@@ -274,6 +278,8 @@ static int category_enabled(const ShimInstance *s, const char *category)
     return 0;
 }
 
+#define INTERRUPT_CATEGORY "cmmgInterrupt"
+
 /* The logger given to the inner library. pythonfmu passes each Python message as the format
  * argument without variadic arguments, so it is treated as plain text and never formatted. */
 static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName,
@@ -282,6 +288,10 @@ static void inner_logger(fmi2ComponentEnvironment env, fmi2String instanceName,
     (void)instanceName; /* our own copy, identical */
     ShimInstance *s = env;
     if (s == NULL) {
+        return;
+    }
+    if (category != NULL && strcmp(category, INTERRUPT_CATEGORY) == 0) {
+        s->interruptPending = 1;
         return;
     }
     if (status > s->callStatus && status <= fmi2Fatal) {
@@ -333,9 +343,26 @@ static fmi2Status worse(fmi2Status a, fmi2Status b)
     return a > b ? a : b;
 }
 
+/* SIGINT for the host's Python handler, which runs at the host's next bytecode (after this
+ * FMI call has returned). PyErr_SetInterruptEx needs no GIL; it ignores a signal that Python
+ * does not handle (SIG_DFL or SIG_IGN). */
+static void raise_pending_interrupt(ShimInstance *s)
+{
+    s->interruptPending = 0;
+    void *symbol = dlsym(RTLD_DEFAULT, "PyErr_SetInterruptEx");
+    if (symbol != NULL) {
+        int (*set_interrupt)(int) = NULL;
+        memcpy(&set_interrupt, &symbol, sizeof symbol);
+        set_interrupt(SIGINT);
+    }
+}
+
 /* Folds what was logged during the call into the inner status and updates the error state. */
 static fmi2Status leave(ShimInstance *s, fmi2Status inner)
 {
+    if (s->interruptPending) {
+        raise_pending_interrupt(s);
+    }
     if (inner == fmi2Fatal) {
         s->innerBroken = 1;
     }
