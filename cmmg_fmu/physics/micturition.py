@@ -725,11 +725,29 @@ class Micturition(CycleBase):
                 self._fill_or_leak(b.passive_pressure(lam))
         if s.phase == CONTRACTION and self._pressure(s.tau0, s.V0) > self.inputs.P_c:
             self._start_flow(s.tau0)
+        if (
+            s.phase == VOIDING
+            and s.tau0 > s.tau_flow_start
+            and self._pressure(s.tau0, s.V0) <= self.inputs.P_c
+        ):
+            # An input changed mid-void (P_c raised, say) so that the urethra closes here: the
+            # void ends now. The voiding segment's flow law is Eq. 13's open branch, whose
+            # flow_stop event only sees P falling through P_c, so it would run on with
+            # negative flow, urine flowing back in. Not at the flow start itself, where the
+            # flow_start event put P at P_c (either side of it by a rounding).
+            self._end_void(s.tau0)
+            return
         if s.phase == VOIDING and not s.peak_found and self._pressure_rate(s.tau0, s.V0) <= 0.0:
             self._record_peak(s.tau0)
         if s.phase == VOIDING and not s.peak_found and self.inputs.Q_in > 0.0:
             if self._stall(s.tau0, self._pressure(s.tau0, s.V0)) > 0.0:
                 self._apply_event("stalled", s.tau0)
+        if s.phase == VOIDING and s.peak_found and math.isnan(s.tau_crit):
+            # The q_crit event, too, sees only a crossing: after alpha was raised mid-void the
+            # flow may start below Q_crit, and the stimulus would never begin to decay.
+            q_crit = crit_flow(s.Q_max, self.inputs.Q_in, self.settings.Q_crit_fraction)
+            if self._flow(self._pressure(s.tau0, s.V0)) <= q_crit:
+                self._apply_event("q_crit", s.tau0)
 
     def _fill_or_leak(self, p: float) -> None:
         """Filling below the leak pressure of Eq. 14, steady leak at it, draining above it."""
