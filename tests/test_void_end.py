@@ -117,5 +117,5 @@ def test_an_obstruction_that_falls_4_s_into_a_void_gives_its_rows(tmp_path):
     path.write_text(scenario_text("mid_void", sham_days=(_sham_flow_start() + 4.0) / DAY, days=3.0))
     rows = master.run(scenario.load(path), None, host="in-process").rows
     voids = [r for r in rows if r["phase"] == "void"]
-    assert voids and all(r["volume"] > 0.0 for r in voids)  # the interrupted void, at least
+    assert voids and all(r["void_volume_ml"] > 0.0 for r in voids)  # the interrupted void, at least
     assert len(rows) > len(voids)  # and the leaky G&R steps after it
