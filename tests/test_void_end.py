@@ -119,3 +119,32 @@ def test_an_obstruction_that_falls_4_s_into_a_void_gives_its_rows(tmp_path):
     voids = [r for r in rows if r["phase"] == "void"]
     assert voids and all(r["void_volume_ml"] > 0.0 for r in voids)  # the interrupted void, at least
     assert len(rows) > len(voids)  # and the leaky G&R steps after it
+
+
+def test_a_coupled_purr_urethra_closed_mid_void_ends_the_void(make_driver):
+    """The external outlet with Schaefer's PURR computed by the host each 0.1 s from P: raising
+    the PURR's opening pressure above P after the flow peak makes Q_out 0, which ends the void;
+    the volumes balance throughout (Q_out >= 0 is enforced by the FMU)."""
+    from cmmg_fmu.physics.outlets import purr_conductance, purr_flow
+
+    C, p_muo = purr_conductance(1e-7, 2500.0), 1450.0
+    d = make_driver()
+    try:
+        d.start(external_outlet=True)
+        seen_flow, closed_at, voids = False, None, 0
+        V_total0 = d.get("V") + d.get("V_outflow") - d.get("V_inflow")
+        while d.t < 2 * DAY:
+            d.set(Q_out=purr_flow(d.get("P"), p_muo, C))
+            d.step(0.1 if d.get("phase") in (1, 2) else 600.0)
+            if d.get("phase") == VOIDING and not seen_flow:
+                seen_flow, voids, start = True, d.get("cycle_count"), d.t
+            if seen_flow and closed_at is None and d.t - start > 4.0:
+                p_muo, closed_at = 2.0 * d.get("P"), d.t  # the urethra closes
+            if closed_at is not None and d.t > closed_at + 1.0:
+                break
+        assert closed_at is not None
+        assert d.get("phase") != VOIDING and d.get("cycle_count") == voids + 1
+        V_total = d.get("V") + d.get("V_outflow") - d.get("V_inflow")
+        assert V_total == pytest.approx(V_total0, rel=1e-12, abs=1e-18)
+    finally:
+        d.close()
