@@ -255,7 +255,8 @@ def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
     _set(data, path, value)
     data["checksum"] = master.checkpoint_checksum(data)
     try:
-        master._check_checkpoint_values(data, run.t_end, Path("checkpoint.json"))
+        changes = len(run._schedule())
+        master._check_checkpoint_values(data, run.t_end, Path("checkpoint.json"), changes=changes)
     except master.CheckpointError as err:
         one_line(err)
         return

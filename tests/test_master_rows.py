@@ -367,7 +367,7 @@ def test_a_checkpoint_value_out_of_its_range_is_refused(a_checkpoint, path, valu
     good = json.loads(a_checkpoint.read_text())
     data = _edit(good, path, value)
     with pytest.raises(master.CheckpointError, match="not resumed") as err:
-        master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]))
+        master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]), changes=2)
     name = path[-1] if path[0] == "master" and path[-1] != "extra" else path[0]
     if value is not DELETE:
         assert str(name) in str(err.value)
@@ -378,7 +378,7 @@ def test_a_checkpoint_value_on_the_edge_of_its_range_is_accepted(a_checkpoint, p
     good = json.loads(a_checkpoint.read_text())
     data = _edit(good, path, value)
     # the names the run's class checkpoints (the coupling scheme's own among them)
-    master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]))
+    master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]), changes=2)
 
 
 def test_a_traced_void_is_whole_and_timed_from_its_trigger():

@@ -273,6 +273,13 @@ class CoupledHost:
             self.urethra.step(dt)
 
     # ------------------------------------------------------------------ checkpoints
+    @property
+    def identity(self) -> dict:
+        """The builds of every FMU of the system (what a checkpoint resumes only on)."""
+        hosts = {"bladder": self.bladder, "urethra": self.urethra}
+        hosts["inflow"] = getattr(self.inflow, "host", None)
+        return {name: h.identity for name, h in hosts.items() if h is not None}
+
     def serialize(self) -> bytes:
         """The state of every FMU and of the coupling, as bytes."""
         data = {

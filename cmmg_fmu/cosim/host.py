@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import tempfile
@@ -39,12 +40,22 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
 class FMUHost:
     """One instantiated co-simulation FMU, reused for a whole run (fmpy users report crashes
     after thousands of instantiations: fmpy issues #110, #608)."""
 
     def __init__(self, fmu_path: str | Path, instance_name: str = "cmmg"):
         self.md = read_model_description(str(fmu_path))
+        #: What this host runs: a checkpoint records it and resumes only on the same build.
+        self.identity = {"guid": self.md.guid, "sha256": _file_sha256(Path(fmu_path))}
         self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
         self.type = {v.name: v.type for v in self.md.modelVariables}
         remove_stale_extractions()

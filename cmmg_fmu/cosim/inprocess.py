@@ -16,6 +16,7 @@ from collections.abc import Iterable
 from fmpy.fmi1 import FMICallException
 from pythonfmu.enums import Fmi2Status
 
+from .. import __version__
 from ..fmu.bladder_slave import CMMGBladder
 from . import interrupts
 
@@ -30,6 +31,8 @@ class InProcessHost:
         self._vr = {v.name: vr for vr, v in self.slave.vars.items()}
         self._type = {v.name: type(v).__name__ for v in self.slave.vars.values()}
         self.t = 0.0
+        #: The slave is this package's own code: its version is the build a checkpoint names.
+        self.identity = {"in_process": __version__}
         interrupts.acquire()
 
     def _check(self, function: str) -> None:

@@ -204,10 +204,51 @@ def _finite(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
+def _first_difference(saved, now, where: str = "") -> str | None:
+    """The first key path at which two JSON values differ, with both values; None if equal."""
+    if isinstance(saved, dict) and isinstance(now, dict):
+        for key in sorted(set(saved) | set(now), key=str):
+            if key not in saved or key not in now:
+                side = "the checkpoint" if key not in now else "this run"
+                return f"{where}{key} is only in {side}"
+            found = _first_difference(saved[key], now[key], f"{where}{key}.")
+            if found is not None:
+                return found
+        return None
+    if saved != now or type(saved) is not type(now):
+        return f"{where.rstrip('.')} was {saved!r} and is {now!r} now"
+    return None
+
+
+def _check_same_run(data: dict, scenario: dict, values: dict, identity, path: Path) -> None:
+    """Refuse (one line naming what changed) a checkpoint of another scenario, other
+    parameter values or another build of the FMU: its rows and states were computed with
+    those, and a resumed run would mix two runs in one table."""
+    for key, now, what in (
+        ("scenario", scenario, "the scenario"),
+        ("values", values, "a parameter value (the parameter set or the scenario's overrides)"),
+        ("fmu", identity, "the FMU (another build or another file)"),
+    ):
+        if key not in data:
+            raise CheckpointError(f"{path}: it does not record {key}; not resumed")
+        changed = _first_difference(data[key], json.loads(json.dumps(now)))
+        if changed is not None:
+            raise CheckpointError(
+                f"{path}: {what} changed since the checkpoint ({changed}); not resumed; "
+                "start the run afresh or undo the change"
+            )
+
+
 def _check_checkpoint_values(
-    data: dict, t_end: float, path: Path, checkpointed: tuple[str, ...] = _CHECKPOINTED
+    data: dict,
+    t_end: float,
+    path: Path,
+    checkpointed: tuple[str, ...] = _CHECKPOINTED,
+    *,
+    changes: int,
 ) -> None:
-    """Every restored number in its range (a checksum does not prove the writer was sane)."""
+    """Every restored number in its range (a checksum does not prove the writer was sane);
+    ``changes``: the number of input changes in the scenario's schedule."""
 
     def bad(what: str) -> CheckpointError:
         return CheckpointError(f"{path}: {what}; not resumed")
@@ -234,8 +275,9 @@ def _check_checkpoint_values(
             raise bad(f"master.{name} = {m[name]!r} is not a finite number")
     if not (_finite(m["chunk"]) and m["chunk"] > 0.0):
         raise bad(f"master.chunk = {m['chunk']!r} must be a number of seconds > 0")
-    if not (isinstance(m["changes_done"], int) and 0 <= m["changes_done"] <= 2):
-        raise bad(f"master.changes_done = {m['changes_done']!r} must be 0, 1 or 2")
+    done = m["changes_done"]
+    if not (isinstance(done, int) and not isinstance(done, bool) and 0 <= done <= changes):
+        raise bad(f"master.changes_done = {done!r} must be 0 to {changes} (the schedule's changes)")
     if not isinstance(m["pending_traces"], list) or not all(map(_finite, m["pending_traces"])):
         raise bad(f"master.pending_traces = {m['pending_traces']!r} is not a list of days")
     if not isinstance(data["fmu_state"], str):
@@ -297,6 +339,8 @@ class _Run:
         self._saved_at = time.monotonic()
         data = {
             "scenario": self.sc.to_dict(),
+            "values": self.values,
+            "fmu": getattr(self.host, "identity", None),
             "t": self.host.t,
             "fmu_state": base64.b64encode(self.host.serialize()).decode("ascii"),
             "gr_state": self.state.as_vector(),
@@ -326,9 +370,12 @@ class _Run:
         if self.checkpoint is None or not self.checkpoint.exists():
             raise FileNotFoundError(f"no checkpoint to resume from at {self.checkpoint}")
         data = read_checkpoint(self.checkpoint)
-        if data["scenario"] != json.loads(json.dumps(self.sc.to_dict())):
-            raise CheckpointError(f"{self.checkpoint} belongs to another scenario; not resumed")
-        _check_checkpoint_values(data, self.t_end, self.checkpoint, self.checkpointed)
+        identity = getattr(self.host, "identity", None)
+        _check_same_run(data, self.sc.to_dict(), self.values, identity, self.checkpoint)
+        changes = len(self._schedule())  # all of them: nothing is restored yet
+        _check_checkpoint_values(
+            data, self.t_end, self.checkpoint, self.checkpointed, changes=changes
+        )
         try:
             fmu_state = base64.b64decode(data["fmu_state"], validate=True)
         except ValueError:
