@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from cmmg_fmu import scenario
 from cmmg_fmu.cosim.inprocess import InProcessHost
 from cmmg_fmu.fmu import bladder_slave
+from cmmg_fmu.fmu.guarded import seal, unseal
 from cmmg_fmu.gr import master
 from cmmg_fmu.parameters import ParameterFileError, checks, get, load_file
 
@@ -226,7 +227,7 @@ def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
     data = json.loads(good)
     run = master._Run(sc, get("sham").values() | sc.overrides, None, None)
     if fmu:
-        state = json.loads(base64.b64decode(data["fmu_state"]))
+        state = json.loads(unseal(base64.b64decode(data["fmu_state"])))
         paths = list(_paths(state))
         path, _ = paths[pick % len(paths)]
         _set(state, path, value)
@@ -239,7 +240,7 @@ def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
         try:
             host.start({})
             try:
-                host.deserialize(json.dumps(state).encode(), data["t"])
+                host.deserialize(seal(json.dumps(state).encode()), data["t"])
             except FMICallException:
                 return  # refused by the slave as a whole: fine
             host.step(10.0)

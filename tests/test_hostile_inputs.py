@@ -15,6 +15,7 @@ from scenario_files import scenario_text, write_scenario
 
 from cmmg_fmu import scenario
 from cmmg_fmu.fmu import bladder_slave
+from cmmg_fmu.fmu.guarded import seal, unseal
 from cmmg_fmu.gr import master
 from cmmg_fmu.parameters import ParameterFileError, checks, load_file
 from cmmg_fmu.physics import dopri
@@ -205,9 +206,9 @@ def test_a_checkpoint_whose_fmu_state_has_a_negative_volume_is_refused(
 ):
     def negative_volume(text):
         data = json.loads(text)
-        state = json.loads(base64.b64decode(data["fmu_state"]))
+        state = json.loads(unseal(base64.b64decode(data["fmu_state"])))
         state["cycle"]["V0"] = -1e-6
-        data["fmu_state"] = base64.b64encode(json.dumps(state).encode()).decode()
+        data["fmu_state"] = base64.b64encode(seal(json.dumps(state).encode())).decode()
         data["checksum"] = master.checkpoint_checksum(data)
         return json.dumps(data)
 
@@ -219,7 +220,7 @@ def test_a_checkpoint_whose_fmu_state_has_a_negative_volume_is_refused(
 # ---------------------------------------------------------------------- FMU states
 def _serialized(d) -> dict:
     state = d.slave.getFMUstate()
-    data = json.loads(bytes(d.slave.serializeFMUstate(state)))
+    data = json.loads(unseal(bytes(d.slave.serializeFMUstate(state))))
     d.slave.freeFMUstate(state)
     return data
 
@@ -249,7 +250,7 @@ def test_set_fmu_state_validates_what_it_restores(make_driver, corrupt):
         data = _serialized(d)
         corrupt(data)
         with pytest.raises(FMICallException) as err:
-            _set_state_bytes(d, json.dumps(data).encode())
+            _set_state_bytes(d, seal(json.dumps(data).encode()))
         assert err.value.status == FMI_ERROR
         d.slave.reset()  # the instance is usable again
         d.start()
@@ -262,7 +263,7 @@ def test_a_deeply_nested_state_is_an_error_not_fatal(make_driver):
     d = make_driver().start()
     try:
         with pytest.raises(FMICallException) as err:
-            _set_state_bytes(d, b"[" * 100_000 + b"]" * 100_000)
+            _set_state_bytes(d, seal(b"[" * 100_000 + b"]" * 100_000))
         assert err.value.status == FMI_ERROR
         d.slave.reset()
         d.start()

@@ -15,6 +15,7 @@ from fmpy.fmi1 import FMICallException
 from pythonfmu.enums import Fmi2Status
 
 from cmmg_fmu.cosim.inprocess import InProcessHost
+from cmmg_fmu.fmu.guarded import seal, unseal
 from cmmg_fmu.parameters import get
 
 SHAM = get("sham").values()
@@ -108,9 +109,9 @@ def test_a_state_saved_before_initialisation_restores():
 
 
 def _edited(data: bytes, edit) -> bytes:
-    state = json.loads(data)
+    state = json.loads(unseal(data))
     edit(state)
-    return json.dumps(state).encode()
+    return seal(json.dumps(state).encode())  # a good checksum: the content is what is refused
 
 
 @pytest.mark.parametrize(
@@ -229,4 +230,27 @@ def test_a_relaxation_is_integrated_by_the_step_that_enters_it(monkeypatch):
         host.step(0.5)
     assert "RK45 failed in phase 3" in str(raised.value.__cause__)
     assert solves == [0]
+    host.close()
+
+
+def test_a_serialized_state_with_one_digit_changed_is_refused():
+    """Without a checksum 19 of 20 one-digit edits of a serialized state were restored: each
+    is the valid state of another bladder. Every digit edited is refused now, and the state
+    as written still restores."""
+    host = InProcessHost()
+    host.start({})
+    host.step(1000.0)
+    data = host.serialize()
+    V = host.get(["V"])["V"]
+    body = unseal(data)
+    digits = [i for i, c in enumerate(body) if chr(c).isdigit()]
+    start = len(data) - len(body)
+    for i in digits[:: max(1, len(digits) // 20)][:20]:
+        edited = bytearray(data)
+        edited[start + i] = ord("1") if body[i] != ord("1") else ord("2")
+        with pytest.raises(FMICallException) as err:
+            host.deserialize(bytes(edited), 1000.0)
+        assert "SHA-256 does not match" in str(err.value.__cause__)
+    assert host.get(["V"])["V"] == V
+    host.deserialize(data, 1000.0)
     host.close()

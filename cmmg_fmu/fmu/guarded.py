@@ -14,6 +14,7 @@ host after pythonfmu has returned.
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import signal
 import threading
@@ -49,6 +50,27 @@ _ENTRY_POINTS: dict[str, Callable] = {
 #: days of model time; initialisation and restoring build a cycle); the short accessors only
 #: catch it, since swapping the handler would cost more than they do.
 _HOLDS_SIGINT = frozenset({"do_step", "exit_initialization_mode", "_set_fmu_state"})
+
+
+#: The first line of a serialized state, before the SHA-256 of the JSON that follows it.
+STATE_HEADER = b"cmmg-state sha256="
+
+
+def seal(body: bytes) -> bytes:
+    """A serialized state: ``body`` (the state's JSON) under a line with its SHA-256, so that
+    a state edited or damaged outside the FMU is refused, not restored with a changed digit
+    (a one-digit edit of a volume is a valid state of another bladder)."""
+    return STATE_HEADER + hashlib.sha256(body).hexdigest().encode("ascii") + b"\n" + body
+
+
+def unseal(data: bytes) -> bytes:
+    """The JSON of a serialized state whose checksum matches; ValueError saying why not."""
+    header, newline, body = bytes(data).partition(b"\n")
+    if not (header.startswith(STATE_HEADER) and newline):
+        raise ValueError("it does not start with this FMU's checksum line")
+    if header[len(STATE_HEADER) :] != hashlib.sha256(body).hexdigest().encode("ascii"):
+        raise ValueError("its SHA-256 does not match its content (changed or damaged)")
+    return body
 
 
 def _entry_point(name: str, method: Callable) -> Callable:
@@ -157,10 +179,14 @@ class GuardedSlave(Fmi2Slave):
         self._guarded(super().set_string, vrs, values)
 
     @staticmethod
+    def _fmu_state_to_bytes(state: dict) -> bytes:
+        return seal(json.dumps(state).encode("utf-8"))
+
+    @staticmethod
     def _fmu_state_from_bytes(state: bytes) -> dict:
         """The decoded state, or ``{"invalid": why}`` for ``_set_fmu_state`` to refuse."""
         try:
-            return json.loads(state.decode("utf-8"))
+            return json.loads(unseal(state).decode("utf-8"))
         except (UnicodeDecodeError, ValueError, RecursionError) as err:
             return {"invalid": f"not a serialized state of this FMU ({err})"}
 

@@ -198,6 +198,8 @@ class AlgebraicSlave(GuardedSlave):
 
     def _set_fmu_state(self, state: dict) -> None:
         try:
+            if "invalid" in state:
+                raise ValueError(state["invalid"])
             self._values, self._t = dict(state["values"]), float(state["t"])
         except (KeyError, TypeError, ValueError) as err:
             self._error(f"setFMUstate refused: the state is not one of this FMU's: {err}")
