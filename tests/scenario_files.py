@@ -49,3 +49,28 @@ def write_scenario(path: Path, pset: str = "sham", days: float = 2.0, extra: str
         scenario_text("short", sham_days=1.0, days=days, parameter_set=pset, extra=extra)
     )
     return path
+
+
+def checkpoint_rows(checkpoint: Path) -> list[dict]:
+    """The rows a checkpoint holds (in its rows file)."""
+    from cmmg_fmu.gr import master
+
+    return master.read_checkpoint(checkpoint)["rows"]
+
+
+def rewrite_checkpoint_rows(checkpoint: Path, rows: list[dict]) -> None:
+    """Replace a checkpoint's rows with ``rows``, its checksums made to match: an edit that
+    the checkpoint accepts (the rows file is named by its length and SHA-256)."""
+    import hashlib
+    import json
+
+    from cmmg_fmu.gr import master
+
+    text = b"".join(json.dumps(row).encode("utf-8") + b"\n" for row in rows)
+    master.rows_path(checkpoint).write_bytes(text)
+    data = json.loads(checkpoint.read_text())
+    data["rows_file"] = {
+        "count": len(rows), "bytes": len(text), "sha256": hashlib.sha256(text).hexdigest()
+    }  # fmt: skip
+    data["checksum"] = master.checkpoint_checksum(data)
+    checkpoint.write_text(json.dumps(data))

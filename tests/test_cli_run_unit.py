@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from fmpy.fmi1 import FMICallException
-from scenario_files import scenario_text
+from scenario_files import checkpoint_rows, rewrite_checkpoint_rows, scenario_text
 
 from cmmg_fmu.cli import main
 from cmmg_fmu.gr import master
@@ -329,20 +329,17 @@ def test_a_failed_write_keeps_the_checkpoint_and_resume_continues_from_it(
         f"cmmg run: cannot write the results to {out}: the disk is full ({out / 'cycles.csv'})"
         f"; the last checkpoint is in {partial} (continue with --resume)"
     ]
-    data = json.loads(checkpoint.read_text())
-    assert data["rows"]  # the void of day 1 (and of day 2)
-    for row in data["rows"]:
+    saved = checkpoint_rows(checkpoint)
+    assert saved  # the void of day 1 (and of day 2)
+    for row in saved:
         row["void_volume_ml"] = 123.456
-    data["checksum"] = master.checkpoint_checksum(data)
-    checkpoint.write_text(json.dumps(data))
+    rewrite_checkpoint_rows(checkpoint, saved)
 
     monkeypatch.setattr(files, "write_results", write_results)
     rc, lines, err = run(capsys, path, "--out", out, "--resume")
     assert rc == 0 and err == []
     table = rows(out)
-    assert [r["void_volume_ml"] for r in table[: len(data["rows"])]] == ["123.456"] * len(
-        data["rows"]
-    )
+    assert [r["void_volume_ml"] for r in table[: len(saved)]] == ["123.456"] * len(saved)
     assert len(table) == 2 and lines[0] == f"2 rows; results in {out}"
     assert not partial.exists()
 

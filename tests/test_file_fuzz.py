@@ -172,7 +172,7 @@ def _toml(value) -> str:
 # ---------------------------------------------------------------------- checkpoints
 @pytest.fixture(scope="module")
 def checkpoint(bladder_fmu, tmp_path_factory):
-    """A real checkpoint of a short obstructed run, and its scenario."""
+    """A real checkpoint of a short obstructed run, its scenario and its rows file."""
     from scenario_files import write_scenario
 
     where = tmp_path_factory.mktemp("fuzz-ckpt")
@@ -180,7 +180,7 @@ def checkpoint(bladder_fmu, tmp_path_factory):
     path = where / "run.partial" / "checkpoint.json"
     path.parent.mkdir()
     master.run(sc, bladder_fmu, checkpoint=path)
-    return sc, path.read_bytes()
+    return sc, path.read_bytes(), master.rows_path(path).read_bytes()
 
 
 def _paths(obj, prefix=()):
@@ -204,18 +204,20 @@ def _set(doc, path, value):
 @FUZZ
 @given(corruption=edits)
 def test_corrupted_checkpoint_bytes(checkpoint, tmp_path_factory, corruption):
-    sc, good = checkpoint
+    sc, good, rows = checkpoint
     path = tmp_path_factory.mktemp("c") / "run.partial"
     path.mkdir()
     path = path / "checkpoint.json"
     bad = _corrupt(good, corruption)
     path.write_bytes(bad)
+    master.rows_path(path).write_bytes(rows)
     try:
         data = master.read_checkpoint(path)
     except master.CheckpointError as err:
         assert "checkpoint.json" in one_line(err)
         return
-    assert data == json.loads(good)  # accepted only if its content is the checkpoint's
+    # accepted only if its content is the checkpoint's
+    assert data == json.loads(good) | {"rows": [json.loads(r) for r in rows.splitlines()]}
 
 
 @FUZZ
@@ -223,8 +225,8 @@ def test_corrupted_checkpoint_bytes(checkpoint, tmp_path_factory, corruption):
 def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
     """A writer that was not sane (a checksum over bad values): every value is checked, the
     FMU state's by the slave itself; what is accepted runs."""
-    sc, good = checkpoint
-    data = json.loads(good)
+    sc, good, rows = checkpoint
+    data = json.loads(good) | {"rows": [json.loads(r) for r in rows.splitlines()]}
     run = master._Run(sc, get("sham").values() | sc.overrides, None, None)
     if fmu:
         state = json.loads(unseal(base64.b64decode(data["fmu_state"])))

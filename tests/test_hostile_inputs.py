@@ -167,6 +167,7 @@ def _resume_with(bladder_fmu, checkpointed, tmp_path, edit):
     target = tmp_path / "run.partial" / "checkpoint.json"
     target.parent.mkdir()
     target.write_text(edit(ckpt.read_text()))
+    master.rows_path(target).write_bytes(master.rows_path(ckpt).read_bytes())
     return lambda: master.run(sc, bladder_fmu, checkpoint=target, resume=True)
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import itertools
 import json
 import math
 from dataclasses import replace
@@ -195,10 +196,17 @@ def test_a_written_checkpoint_verifies_by_the_stated_rule(checkpoint_file):
     canonical = json.dumps(body, sort_keys=True, separators=(",", ":")).encode("utf-8")
     assert data["checksum"] == hashlib.sha256(canonical).hexdigest()
     assert 2.0 * DAY <= data["t"] < 3.0 * DAY
-    assert master.read_checkpoint(checkpoint_file) == data
+    read = master.read_checkpoint(checkpoint_file)
+    assert {k: v for k, v in read.items() if k != "rows"} == data
+    # the rows, in the rows file the checkpoint names by its length and SHA-256
+    text = master.rows_path(checkpoint_file).read_bytes()
+    assert data["rows_file"] == {
+        "count": len(read["rows"]), "bytes": len(text), "sha256": hashlib.sha256(text).hexdigest()
+    }  # fmt: skip
+    assert read["rows"] == [json.loads(line) for line in text.splitlines()]
     # the G&R reference it holds: the set points of the first void (sham_days = 0: tau = 0
     # from the start, and the set points are frozen from tau = 0 on)
-    first = [r for r in data["rows"] if r["phase"] == "void"][0]
+    first = [r for r in read["rows"] if r["phase"] == "void"][0]
     assert data["reference"] == pytest.approx(
         [first["void_volume_ml"] * ML, first["Q_mean_ml_s"] * ML,
          first["lambda_m_F"] - first["lambda_m_V"]], rel=1e-13, abs=0.0
@@ -364,7 +372,7 @@ ACCEPTED = [
 @pytest.mark.parametrize("path, value", REFUSED, ids=lambda x: repr(x)[:30])
 def test_a_checkpoint_value_out_of_its_range_is_refused(a_checkpoint, path, value):
     """The ranges the refusal states (a checksum does not prove the writer was sane)."""
-    good = json.loads(a_checkpoint.read_text())
+    good = master.read_checkpoint(a_checkpoint)
     data = _edit(good, path, value)
     with pytest.raises(master.CheckpointError, match="not resumed") as err:
         master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]), changes=2)
@@ -375,7 +383,7 @@ def test_a_checkpoint_value_out_of_its_range_is_refused(a_checkpoint, path, valu
 
 @pytest.mark.parametrize("path, value", ACCEPTED, ids=lambda x: repr(x)[:30])
 def test_a_checkpoint_value_on_the_edge_of_its_range_is_accepted(a_checkpoint, path, value):
-    good = json.loads(a_checkpoint.read_text())
+    good = master.read_checkpoint(a_checkpoint)
     data = _edit(good, path, value)
     # the names the run's class checkpoints (the coupling scheme's own among them)
     master._check_checkpoint_values(data, T_END, a_checkpoint, tuple(good["master"]), changes=2)
@@ -530,3 +538,55 @@ def test_checkpoints_come_every_2_days_and_5_seconds_apart(tmp_path, monkeypatch
     assert all(g >= master.CHECKPOINT_SECONDS for g in gaps), gaps
     if elapsed < master.CHECKPOINT_SECONDS:
         assert len(saves) == 1
+
+
+def test_checkpoints_append_only_the_new_rows(tmp_path, monkeypatch):
+    """Each checkpoint encodes only the rows since the last one (they were all encoded twice
+    at every checkpoint): the rows file grows by appends, and what it held stays as it was."""
+    monkeypatch.setattr(master, "CHECKPOINT_SECONDS", 0.0)
+    path = tmp_path / "checkpoint.json"
+    seen: list[bytes] = []
+    save = master._Run.save_checkpoint
+
+    def spy(self):
+        save(self)
+        seen.append(master.rows_path(path).read_bytes())
+
+    monkeypatch.setattr(master._Run, "save_checkpoint", spy)
+    rows = master.run(sham(7.0), None, host="in-process", checkpoint=path).rows
+    assert len(seen) == 3  # days 2, 4, 6
+    assert all(later.startswith(earlier) for earlier, later in itertools.pairwise(seen))
+    assert len(seen[0]) < len(seen[1]) < len(seen[2])
+    last = [json.loads(line) for line in seen[-1].splitlines()]
+    assert last == rows[: len(last)]
+
+
+def test_a_tail_left_by_a_killed_save_is_not_the_checkpoints(checkpoint_file, sham_run):
+    """A save killed after appending rows but before replacing checkpoint.json leaves rows
+    the checkpoint does not name: resume reads only its own and ends as the run does."""
+    with master.rows_path(checkpoint_file).open("ab") as file:
+        file.write(b'{"phase": "void", "half": ')
+    resumed = master.run(
+        sham(3.0), None, host="in-process", checkpoint=checkpoint_file, resume=True
+    )
+    assert resumed.rows == sham_run.rows
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda b: b[: len(b) // 2], "are not those the checkpoint recorded"),
+        (lambda b: b.replace(b"1", b"2", 1), "are not those the checkpoint recorded"),
+        (None, "cannot be read"),
+    ],
+    ids=["cut-short", "one-digit", "missing"],
+)
+def test_a_damaged_rows_file_is_refused(checkpoint_file, damage, message):
+    rows_file = master.rows_path(checkpoint_file)
+    if damage is None:
+        rows_file.unlink()
+    else:
+        rows_file.write_bytes(damage(rows_file.read_bytes()))
+    with pytest.raises(master.CheckpointError, match=message) as err:
+        master.read_checkpoint(checkpoint_file)
+    assert str(rows_file) in str(err.value) and "\n" not in str(err.value)

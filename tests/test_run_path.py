@@ -17,6 +17,7 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from scenario_files import checkpoint_rows, rewrite_checkpoint_rows
 
 from cmmg_fmu import __version__, scenario
 from cmmg_fmu.cli import main
@@ -81,11 +82,11 @@ def test_resume_carries_the_checkpoint_over(bladder_fmu, reference, tmp_path, mo
     data = json.loads(checkpoint.read_text())
     t_checkpoint = data["t"] / 86400.0 - 2.0  # tau, days
     assert 4.0 < t_checkpoint < 8.0
-    n_before = len(data["rows"])
-    for row in data["rows"]:
+    saved = checkpoint_rows(checkpoint)
+    n_before = len(saved)
+    for row in saved:
         row["void_volume_ml"] = 123.456  # a value no run computes
-    data["checksum"] = master.checkpoint_checksum(data)  # an edit the checksum accepts
-    checkpoint.write_text(json.dumps(data))
+    rewrite_checkpoint_rows(checkpoint, saved)  # an edit the checksums accept
 
     assert main(["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu), "--resume"]) == 0
     resumed, full = read_rows(out / "cycles.csv"), read_rows(uninterrupted / "cycles.csv")

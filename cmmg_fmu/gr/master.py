@@ -156,9 +156,16 @@ _CHECKPOINTED = (
     "next_checkpoint",
 )
 CHECKPOINT_DAYS = 2.0
-#: ... and at most once in this many seconds of wall time after the first: a checkpoint holds
-#: every row so far, and at every 2 days a fast run spent a tenth of its time encoding them.
+#: ... and at most once in this many seconds of wall time after the first: the work a kill
+#: loses is bounded in wall time, and a checkpoint's FMU state is not free to take.
 CHECKPOINT_SECONDS = 5.0
+
+
+def rows_path(checkpoint: Path) -> Path:
+    """The rows of a checkpoint, one JSON line each, appended at every checkpoint: only the
+    rows new since the last one are encoded (the checkpoint holds their count, length and
+    SHA-256; a tail written after it, by a save that was killed, is not its)."""
+    return checkpoint.with_name(f"{checkpoint.stem}.rows.jsonl")
 
 
 class CheckpointError(ValueError):
@@ -189,7 +196,7 @@ def read_checkpoint(path: Path) -> dict:
         raise CheckpointError(
             f"{path}: not a readable checkpoint ({type(err).__name__}: {err}); {way_out}"
         ) from None
-    keys = {"scenario", "t", "fmu_state", "gr_state", "reference", "rows", "traces", "master"}
+    keys = {"scenario", "t", "fmu_state", "gr_state", "reference", "rows_file", "traces", "master"}
     if not isinstance(data, dict) or not keys <= set(data):
         raise CheckpointError(f"{path}: not a checkpoint of cmmg run (keys missing); {way_out}")
     if data.get("checksum") != checkpoint_checksum(data):
@@ -197,7 +204,37 @@ def read_checkpoint(path: Path) -> dict:
             f"{path}: its checksum does not match its content (the file was changed or "
             f"damaged); not resumed; {way_out}"
         )
+    data["rows"] = _read_rows(path, data["rows_file"], way_out)
     return data
+
+
+def _read_rows(path: Path, saved, way_out: str) -> list:
+    """The rows the checkpoint ``path`` names in its ``rows_file`` entry, their SHA-256
+    checked (CheckpointError naming the rows file otherwise)."""
+    rows_file = rows_path(path)
+    if not (
+        isinstance(saved, dict)
+        and set(saved) == {"count", "bytes", "sha256"}
+        and all(isinstance(saved[k], int) and saved[k] >= 0 for k in ("count", "bytes"))
+    ):
+        raise CheckpointError(f"{path}: rows_file = {saved!r} is not a count, length and hash")
+    try:
+        with rows_file.open("rb") as file:
+            text = file.read(saved["bytes"])
+    except OSError as err:
+        raise CheckpointError(f"{rows_file}: cannot be read ({err}); {way_out}") from None
+    if len(text) != saved["bytes"] or hashlib.sha256(text).hexdigest() != saved["sha256"]:
+        raise CheckpointError(
+            f"{rows_file}: its first {saved['bytes']} bytes are not those the checkpoint "
+            f"recorded (the file was changed, cut short or damaged); not resumed; {way_out}"
+        )
+    try:
+        rows = [json.loads(line) for line in text.decode("utf-8").splitlines()]
+    except (UnicodeDecodeError, ValueError, RecursionError) as err:
+        raise CheckpointError(f"{rows_file}: not rows ({err}); not resumed; {way_out}") from None
+    if len(rows) != saved["count"]:
+        raise CheckpointError(f"{rows_file}: {len(rows)} rows, not {saved['count']}")
+    return rows
 
 
 def _finite(x) -> bool:
@@ -308,6 +345,9 @@ class _Run:
         self.checkpoint: Path | None = None
         self.next_checkpoint = CHECKPOINT_DAYS * DAY
         self._saved_at: float | None = None  # time.monotonic() of the last checkpoint
+        # The rows file as the last checkpoint left it: rows, bytes and their running hash.
+        self._rows_saved, self._rows_bytes = 0, 0
+        self._rows_hash = hashlib.sha256()
 
     # ---------------------------------------------------------------------- main loop
     def go(self) -> RunResult:
@@ -351,18 +391,35 @@ class _Run:
                 self.result.reference.Q_mean,
                 self.result.reference.contractile_range,
             ],
-            "rows": self.result.rows,
+            "rows_file": self._append_rows(),
             "traces": [[day, trace] for day, trace in self.result.traces.items()],
             "master": {name: getattr(self, name) for name in self.checkpointed},
         }
         # The checksum is taken on the content as it is, not on what a reader loads: the
         # content is JSON's own types with string keys, so both encode to the same canonical
-        # text (tuples read back as lists, floats exactly), and the rows, which grow with the
-        # run, are encoded twice, not three times and decoded once. The file keeps key order.
+        # text (tuples read back as lists, floats exactly). The file keeps key order.
         data["checksum"] = checkpoint_checksum(data)
         tmp = self.checkpoint.with_name(f"{self.checkpoint.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(data))
         os.replace(tmp, self.checkpoint)
+
+    def _append_rows(self) -> dict:
+        """Append the rows new since the last checkpoint to the rows file, after cutting off
+        what a killed save may have appended beyond it; its entry in the checkpoint."""
+        rows = self.result.rows
+        new = b"".join(json.dumps(row).encode("utf-8") + b"\n" for row in rows[self._rows_saved :])
+        flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        with os.fdopen(os.open(rows_path(self.checkpoint), flags, 0o644), "wb") as file:
+            file.truncate(self._rows_bytes)
+            file.seek(self._rows_bytes)
+            file.write(new)
+        self._rows_hash.update(new)
+        self._rows_saved, self._rows_bytes = len(rows), self._rows_bytes + len(new)
+        return {
+            "count": len(rows),
+            "bytes": self._rows_bytes,
+            "sha256": self._rows_hash.hexdigest(),
+        }
 
     def load_checkpoint(self) -> None:
         """Continue from the checkpoint file (refused if it is another scenario's, damaged or
@@ -391,6 +448,10 @@ class _Run:
         if data["reference"] is not None:
             self.result.reference = Homeostasis(*data["reference"])
         self.result.rows = data["rows"]
+        saved = data["rows_file"]
+        self._rows_saved, self._rows_bytes = saved["count"], saved["bytes"]
+        with rows_path(self.checkpoint).open("rb") as file:
+            self._rows_hash = hashlib.sha256(file.read(saved["bytes"]))
         self.result.traces = {day: trace for day, trace in data["traces"]}
         for name, value in data["master"].items():
             setattr(self, name, value)
