@@ -60,7 +60,7 @@ def checkpoint_rows(checkpoint: Path) -> list[dict]:
 
 def rewrite_checkpoint_rows(checkpoint: Path, rows: list[dict]) -> None:
     """Replace a checkpoint's rows with ``rows``, its checksums made to match: an edit that
-    the checkpoint accepts (the rows file is named by its length and SHA-256)."""
+    the checkpoint accepts (the rows file is named by its count, length and SHA-256)."""
     import hashlib
     import json
 

@@ -180,7 +180,13 @@ def checkpoint(bladder_fmu, tmp_path_factory):
     path = where / "run.partial" / "checkpoint.json"
     path.parent.mkdir()
     master.run(sc, bladder_fmu, checkpoint=path)
-    return sc, path.read_bytes(), master.rows_path(path).read_bytes()
+    logs = {kind: master.log_path(path, kind).read_bytes() for kind in ("rows", "traces")}
+    return sc, path.read_bytes(), logs
+
+
+def _logged(logs: dict) -> dict:
+    """The rows and traces of a checkpoint's append-only files, as read_checkpoint adds them."""
+    return {kind: [json.loads(line) for line in text.splitlines()] for kind, text in logs.items()}
 
 
 def _paths(obj, prefix=()):
@@ -210,14 +216,15 @@ def test_corrupted_checkpoint_bytes(checkpoint, tmp_path_factory, corruption):
     path = path / "checkpoint.json"
     bad = _corrupt(good, corruption)
     path.write_bytes(bad)
-    master.rows_path(path).write_bytes(rows)
+    for kind, text in rows.items():
+        master.log_path(path, kind).write_bytes(text)
     try:
         data = master.read_checkpoint(path)
     except master.CheckpointError as err:
         assert "checkpoint.json" in one_line(err)
         return
     # accepted only if its content is the checkpoint's
-    assert data == json.loads(good) | {"rows": [json.loads(r) for r in rows.splitlines()]}
+    assert data == json.loads(good) | _logged(rows)
 
 
 @FUZZ
@@ -226,7 +233,7 @@ def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
     """A writer that was not sane (a checksum over bad values): every value is checked, the
     FMU state's by the slave itself; what is accepted runs."""
     sc, good, rows = checkpoint
-    data = json.loads(good) | {"rows": [json.loads(r) for r in rows.splitlines()]}
+    data = json.loads(good) | _logged(rows)
     run = master._Run(sc, get("sham").values() | sc.overrides, None, None)
     if fmu:
         state = json.loads(unseal(base64.b64decode(data["fmu_state"])))

@@ -167,7 +167,8 @@ def _resume_with(bladder_fmu, checkpointed, tmp_path, edit):
     target = tmp_path / "run.partial" / "checkpoint.json"
     target.parent.mkdir()
     target.write_text(edit(ckpt.read_text()))
-    master.rows_path(target).write_bytes(master.rows_path(ckpt).read_bytes())
+    for kind in ("rows", "traces"):
+        master.log_path(target, kind).write_bytes(master.log_path(ckpt, kind).read_bytes())
     return lambda: master.run(sc, bladder_fmu, checkpoint=target, resume=True)
 
 

@@ -197,7 +197,7 @@ def test_a_written_checkpoint_verifies_by_the_stated_rule(checkpoint_file):
     assert data["checksum"] == hashlib.sha256(canonical).hexdigest()
     assert 2.0 * DAY <= data["t"] < 3.0 * DAY
     read = master.read_checkpoint(checkpoint_file)
-    assert {k: v for k, v in read.items() if k != "rows"} == data
+    assert {k: v for k, v in read.items() if k not in ("rows", "traces")} == data
     # the rows, in the rows file the checkpoint names by its length and SHA-256
     text = master.rows_path(checkpoint_file).read_bytes()
     assert data["rows_file"] == {
@@ -239,7 +239,7 @@ def _write(path: Path, data) -> Path:
     [
         (lambda d: d | {"t": d["t"] + 1.0}, "checksum does not match"),  # content changed
         (lambda d: {k: v for k, v in d.items() if k != "checksum"}, "checksum does not match"),
-        (lambda d: {k: v for k, v in d.items() if k != "traces"}, "keys missing"),
+        (lambda d: {k: v for k, v in d.items() if k != "traces_file"}, "keys missing"),
         (lambda d: [d], "keys missing"),
     ],
 )

@@ -19,8 +19,11 @@ from __future__ import annotations
 
 import bisect
 import csv
+import io
 import math
 from pathlib import Path
+
+from ..parameters import input_files
 
 TIME_UNITS = {"s": 1.0, "min": 60.0, "h": 3600.0, "d": 86400.0}
 FLOW_UNITS = {
@@ -61,7 +64,8 @@ def read_csv(path: str | Path) -> tuple[list[float], list[float]]:
     path = str(path)
     rows = []
     try:
-        with open(path, newline="", encoding="utf-8-sig") as f:
+        text = input_files.read_bytes(path, input_files.CSV_LIMIT).decode("utf-8-sig")
+        with io.StringIO(text, newline="") as f:
             for r in csv.reader(f):
                 if r and not r[0].lstrip().startswith("#"):
                     rows.append(r)
@@ -70,6 +74,8 @@ def read_csv(path: str | Path) -> tuple[list[float], list[float]]:
                             f"{path}: more than {MAX_POINTS:,} rows; resample the series "
                             "coarser (the bladder fills in closed form between rows)"
                         )
+    except input_files.InputFileError as err:
+        raise InflowError(f"{path}: is {err}; a CSV inflow series must be a file") from None
     except OSError as err:
         raise InflowError(f"{path}: cannot be read ({err.strerror})") from None
     except UnicodeDecodeError as err:

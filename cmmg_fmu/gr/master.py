@@ -161,11 +161,73 @@ CHECKPOINT_DAYS = 2.0
 CHECKPOINT_SECONDS = 5.0
 
 
+def log_path(checkpoint: Path, kind: str) -> Path:
+    """The file of a checkpoint's ``kind`` ("rows" or "traces"), one JSON line per item,
+    appended at every checkpoint with only the items new since the last one: a run's rows
+    and traces are encoded once, not at every checkpoint (the checkpoint names each file by
+    count, length and SHA-256; a tail written after it, by a save that was killed, is not
+    the checkpoint's)."""
+    return checkpoint.with_name(f"{checkpoint.stem}.{kind}.jsonl")
+
+
 def rows_path(checkpoint: Path) -> Path:
-    """The rows of a checkpoint, one JSON line each, appended at every checkpoint: only the
-    rows new since the last one are encoded (the checkpoint holds their count, length and
-    SHA-256; a tail written after it, by a save that was killed, is not its)."""
-    return checkpoint.with_name(f"{checkpoint.stem}.rows.jsonl")
+    """The rows file of a checkpoint (``log_path``)."""
+    return log_path(checkpoint, "rows")
+
+
+class _AppendLog:
+    """One append-only file of a checkpoint, as the last checkpoint left it."""
+
+    def __init__(self, kind: str):
+        self.kind, self.count, self.length = kind, 0, 0
+        self.hash = hashlib.sha256()
+
+    def append(self, checkpoint: Path, items: list) -> dict:
+        """Append ``items[self.count:]`` after cutting off what a killed save may have
+        appended beyond the last checkpoint; the entry the checkpoint names the file by."""
+        new = b"".join(json.dumps(x).encode("utf-8") + b"\n" for x in items[self.count :])
+        flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        with os.fdopen(os.open(log_path(checkpoint, self.kind), flags, 0o644), "wb") as file:
+            file.truncate(self.length)
+            file.seek(self.length)
+            file.write(new)
+        self.hash.update(new)
+        self.count, self.length = len(items), self.length + len(new)
+        return {"count": self.count, "bytes": self.length, "sha256": self.hash.hexdigest()}
+
+    def read(self, checkpoint: Path, saved, way_out: str) -> list:
+        """The items the checkpoint names by ``saved``, their SHA-256 checked (CheckpointError
+        naming the file otherwise); this log then continues after them."""
+        path = log_path(checkpoint, self.kind)
+        if not (
+            isinstance(saved, dict)
+            and set(saved) == {"count", "bytes", "sha256"}
+            and all(isinstance(saved[k], int) and saved[k] >= 0 for k in ("count", "bytes"))
+        ):
+            raise CheckpointError(
+                f"{checkpoint}: {self.kind}_file = {saved!r} is not a count, length and hash"
+            )
+        try:
+            with path.open("rb") as file:
+                text = file.read(saved["bytes"])
+        except OSError as err:
+            raise CheckpointError(f"{path}: cannot be read ({err}); {way_out}") from None
+        digest = hashlib.sha256(text)
+        if len(text) != saved["bytes"] or digest.hexdigest() != saved["sha256"]:
+            raise CheckpointError(
+                f"{path}: its first {saved['bytes']} bytes are not those the checkpoint "
+                f"recorded (the file was changed, cut short or damaged); not resumed; {way_out}"
+            )
+        try:
+            items = [json.loads(line) for line in text.decode("utf-8").splitlines()]
+        except (UnicodeDecodeError, ValueError, RecursionError) as err:
+            raise CheckpointError(
+                f"{path}: not JSON lines ({err}); not resumed; {way_out}"
+            ) from None
+        if len(items) != saved["count"]:
+            raise CheckpointError(f"{path}: {len(items)} lines, not {saved['count']}")
+        self.count, self.length, self.hash = saved["count"], saved["bytes"], digest
+        return items
 
 
 class CheckpointError(ValueError):
@@ -183,8 +245,10 @@ def checkpoint_checksum(data: dict) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def read_checkpoint(path: Path) -> dict:
-    """The checkpoint's JSON, its keys and checksum checked (CheckpointError naming ``path``)."""
+def read_checkpoint(path: Path, logs: dict | None = None) -> dict:
+    """The checkpoint's JSON, its keys and checksum checked (CheckpointError naming ``path``),
+    with the rows and traces of its append-only files (read into ``logs``, if given, which
+    then continue after them)."""
     way_out = (
         f"delete {path.parent} to start the run afresh (without --resume)"
         if path.parent.name.endswith(".partial")
@@ -196,7 +260,8 @@ def read_checkpoint(path: Path) -> dict:
         raise CheckpointError(
             f"{path}: not a readable checkpoint ({type(err).__name__}: {err}); {way_out}"
         ) from None
-    keys = {"scenario", "t", "fmu_state", "gr_state", "reference", "rows_file", "traces", "master"}
+    keys = {"scenario", "t", "fmu_state", "gr_state", "reference", "master"}
+    keys |= {f"{kind}_file" for kind in _LOGGED}
     if not isinstance(data, dict) or not keys <= set(data):
         raise CheckpointError(f"{path}: not a checkpoint of cmmg run (keys missing); {way_out}")
     if data.get("checksum") != checkpoint_checksum(data):
@@ -204,37 +269,14 @@ def read_checkpoint(path: Path) -> dict:
             f"{path}: its checksum does not match its content (the file was changed or "
             f"damaged); not resumed; {way_out}"
         )
-    data["rows"] = _read_rows(path, data["rows_file"], way_out)
+    logs = logs if logs is not None else {kind: _AppendLog(kind) for kind in _LOGGED}
+    for kind in _LOGGED:
+        data[kind] = logs[kind].read(path, data[f"{kind}_file"], way_out)
     return data
 
 
-def _read_rows(path: Path, saved, way_out: str) -> list:
-    """The rows the checkpoint ``path`` names in its ``rows_file`` entry, their SHA-256
-    checked (CheckpointError naming the rows file otherwise)."""
-    rows_file = rows_path(path)
-    if not (
-        isinstance(saved, dict)
-        and set(saved) == {"count", "bytes", "sha256"}
-        and all(isinstance(saved[k], int) and saved[k] >= 0 for k in ("count", "bytes"))
-    ):
-        raise CheckpointError(f"{path}: rows_file = {saved!r} is not a count, length and hash")
-    try:
-        with rows_file.open("rb") as file:
-            text = file.read(saved["bytes"])
-    except OSError as err:
-        raise CheckpointError(f"{rows_file}: cannot be read ({err}); {way_out}") from None
-    if len(text) != saved["bytes"] or hashlib.sha256(text).hexdigest() != saved["sha256"]:
-        raise CheckpointError(
-            f"{rows_file}: its first {saved['bytes']} bytes are not those the checkpoint "
-            f"recorded (the file was changed, cut short or damaged); not resumed; {way_out}"
-        )
-    try:
-        rows = [json.loads(line) for line in text.decode("utf-8").splitlines()]
-    except (UnicodeDecodeError, ValueError, RecursionError) as err:
-        raise CheckpointError(f"{rows_file}: not rows ({err}); not resumed; {way_out}") from None
-    if len(rows) != saved["count"]:
-        raise CheckpointError(f"{rows_file}: {len(rows)} rows, not {saved['count']}")
-    return rows
+#: What a checkpoint keeps in append-only files (``log_path``) rather than in itself.
+_LOGGED = ("rows", "traces")
 
 
 def _finite(x) -> bool:
@@ -345,9 +387,7 @@ class _Run:
         self.checkpoint: Path | None = None
         self.next_checkpoint = CHECKPOINT_DAYS * DAY
         self._saved_at: float | None = None  # time.monotonic() of the last checkpoint
-        # The rows file as the last checkpoint left it: rows, bytes and their running hash.
-        self._rows_saved, self._rows_bytes = 0, 0
-        self._rows_hash = hashlib.sha256()
+        self._logs = {kind: _AppendLog(kind) for kind in _LOGGED}
 
     # ---------------------------------------------------------------------- main loop
     def go(self) -> RunResult:
@@ -391,8 +431,10 @@ class _Run:
                 self.result.reference.Q_mean,
                 self.result.reference.contractile_range,
             ],
-            "rows_file": self._append_rows(),
-            "traces": [[day, trace] for day, trace in self.result.traces.items()],
+            "rows_file": self._logs["rows"].append(self.checkpoint, self.result.rows),
+            "traces_file": self._logs["traces"].append(
+                self.checkpoint, [[day, trace] for day, trace in self.result.traces.items()]
+            ),
             "master": {name: getattr(self, name) for name in self.checkpointed},
         }
         # The checksum is taken on the content as it is, not on what a reader loads: the
@@ -403,30 +445,12 @@ class _Run:
         tmp.write_text(json.dumps(data))
         os.replace(tmp, self.checkpoint)
 
-    def _append_rows(self) -> dict:
-        """Append the rows new since the last checkpoint to the rows file, after cutting off
-        what a killed save may have appended beyond it; its entry in the checkpoint."""
-        rows = self.result.rows
-        new = b"".join(json.dumps(row).encode("utf-8") + b"\n" for row in rows[self._rows_saved :])
-        flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
-        with os.fdopen(os.open(rows_path(self.checkpoint), flags, 0o644), "wb") as file:
-            file.truncate(self._rows_bytes)
-            file.seek(self._rows_bytes)
-            file.write(new)
-        self._rows_hash.update(new)
-        self._rows_saved, self._rows_bytes = len(rows), self._rows_bytes + len(new)
-        return {
-            "count": len(rows),
-            "bytes": self._rows_bytes,
-            "sha256": self._rows_hash.hexdigest(),
-        }
-
     def load_checkpoint(self) -> None:
         """Continue from the checkpoint file (refused if it is another scenario's, damaged or
         changed: its checksum and every value are checked before anything is restored)."""
         if self.checkpoint is None or not self.checkpoint.exists():
             raise FileNotFoundError(f"no checkpoint to resume from at {self.checkpoint}")
-        data = read_checkpoint(self.checkpoint)
+        data = read_checkpoint(self.checkpoint, self._logs)
         identity = getattr(self.host, "identity", None)
         _check_same_run(data, self.sc.to_dict(), self.values, identity, self.checkpoint)
         changes = len(self._schedule())  # all of them: nothing is restored yet
@@ -448,10 +472,6 @@ class _Run:
         if data["reference"] is not None:
             self.result.reference = Homeostasis(*data["reference"])
         self.result.rows = data["rows"]
-        saved = data["rows_file"]
-        self._rows_saved, self._rows_bytes = saved["count"], saved["bytes"]
-        with rows_path(self.checkpoint).open("rb") as file:
-            self._rows_hash = hashlib.sha256(file.read(saved["bytes"]))
         self.result.traces = {day: trace for day, trace in data["traces"]}
         for name, value in data["master"].items():
             setattr(self, name, value)

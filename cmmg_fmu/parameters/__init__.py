@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..physics.membrane import LAYER_NAMES, Bladder, Layer
 from ..physics.micturition import CycleSettings, Inputs
+from . import input_files
 
 
 @dataclass(frozen=True)
@@ -112,12 +113,16 @@ def read_toml(path: str | Path, error: type[Exception], what: str, where: str = 
     write) is allowed."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8-sig")
+        text = input_files.read_bytes(path, input_files.TOML_LIMIT).decode("utf-8-sig")
         return tomllib.loads(text)
     except FileNotFoundError:
         raise error(f"{path}: no such {what}{where}") from None
     except IsADirectoryError:
         raise error(f"{path}: is a directory, not a {what}") from None
+    except input_files.InputFileError as err:
+        raise error(f"{path}: is {err}; a {what} must be a file") from None
+    except RecursionError:  # tomllib parses nested arrays and tables recursively
+        raise error(f"{path}: not a {what}: nested too deep for the TOML parser") from None
     except OSError as err:
         raise error(f"{path}: the {what} cannot be read ({err.strerror or err})") from None
     except UnicodeDecodeError as err:
