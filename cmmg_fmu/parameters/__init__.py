@@ -6,6 +6,7 @@ gives the FMU its start values.
 
 from __future__ import annotations
 
+import math
 import tomllib
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -209,4 +210,56 @@ def load_file(path: str | Path, _seen: tuple[str, ...] = ()) -> ParameterSet:
         check_parameters({k: p.value for k, p in new.items()})
     except ParameterError as err:
         raise ParameterFileError(f"{path}: [values]: {err}") from None
-    return ParameterSet(name, new, data.get("data"))
+    return ParameterSet(name, new, _checked_data(path, data.get("data")))
+
+
+#: A measured bladder mass in kg: from a mouse's (~20 mg) to well above a human's (~50 g); a
+#: mass typed in g or mg falls outside.
+BLADDER_MASS_RANGE = (1e-6, 1.0)
+
+
+def _checked_data(path: Path, data) -> dict | None:
+    """The [data] table of a parameter file (what a run of the set is compared with and its
+    bladder mass), checked at load: a run uses it only after it has finished."""
+    if data is None:
+        return None
+    if not isinstance(data, dict):
+        raise ParameterFileError(f"{path}: [data] must be a table")
+    unknown = set(data) - {"name", "file", "bladder_mass", "targets"}
+    if unknown:
+        raise ParameterFileError(
+            f"{path}: unknown key data.{sorted(unknown)[0]}; allowed: name, file, "
+            "bladder_mass, targets"
+        )
+    for key in ("name", "file"):
+        if key in data and not isinstance(data[key], str):
+            raise ParameterFileError(f"{path}: data.{key} = {data[key]!r} must be a string")
+    if "bladder_mass" in data:
+        low, high = BLADDER_MASS_RANGE
+        m = data["bladder_mass"]
+        if not (_is_number(m) and low <= m <= high):
+            raise ParameterFileError(
+                f"{path}: data.bladder_mass = {m!r} must be a mass in kg in [{low:g}, {high:g}] "
+                "(a mass in g or mg is 1e3 or 1e6 times too large)"
+            )
+    targets = data.get("targets", {})
+    if not isinstance(targets, dict):
+        raise ParameterFileError(f"{path}: data.targets must be a table of targets")
+    for column, t in targets.items():
+        _check_target(path, column, t)
+    return data
+
+
+def _check_target(path: Path, column: str, t) -> None:
+    where = f"{path}: data.targets.{column}"
+    if not (isinstance(t, dict) and isinstance(t.get("label"), str) and "mean" in t):
+        raise ParameterFileError(f"{where} must be a table with a label (string) and a mean")
+    if set(t) - {"label", "mean", "low", "high"}:
+        raise ParameterFileError(f"{where} has keys other than label, mean, low and high")
+    bounds = [t.get("low", t["mean"]), t["mean"], t.get("high", t["mean"])]
+    if not all(map(_is_number, bounds)) or not bounds[0] <= bounds[1] <= bounds[2]:
+        raise ParameterFileError(f"{where} needs finite numbers low <= mean <= high, got {t!r}")
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)

@@ -268,6 +268,15 @@ def _check_obstruction(values: dict, source: str) -> None:
             check_value(key, values[f"obstruction.{key}"])
         except ParameterError as err:
             raise ScenarioError(f"{source}: obstruction.{err}") from None
+    # The steps too, at load: not when the run reaches them, days into it.
+    for i, (day, P_c, alpha) in enumerate(values.get("obstruction.steps", [])):
+        for key, value in (("P_c", P_c), ("alpha", alpha)):
+            try:
+                check_value(key, value)
+            except ParameterError as err:
+                raise ScenarioError(
+                    f"{source}: obstruction.steps[{i}] (day {day:g}): {err}"
+                ) from None
 
 
 def _check_inflow(pset_name: str, overrides: dict, inflow, source: str) -> None:
