@@ -272,6 +272,7 @@ def test_force_keeps_the_replaced_result_as_previous_and_says_so(tmp_path, capsy
     path, out = sham(tmp_path, days=0.25), tmp_path / "out"
     previous = tmp_path / "out.previous"
     out.mkdir()
+    (out / "summary.json").write_text("{}\n")  # a result: --force replaces only those
     (out / "mine.txt").write_text("old\n")
     rc, lines, err = run(capsys, path, "--out", out, "--force")
     assert rc == 0

@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import stat
 import subprocess
 import sys
@@ -368,15 +369,17 @@ def test_check_writable(tmp_path):
     out = tmp_path / "R"
     assert files.check_writable(out, replace=False) == []
     out.mkdir()
+    (out / "summary.json").write_text("{}")  # what makes a directory a result
     with pytest.raises(files.ResultDirError, match="pass --force"):
         files.check_writable(out, replace=False)
     assert files.check_writable(out, replace=True) == [
         f"the replaced result is kept as {tmp_path / 'R.previous'}"
     ]
     (tmp_path / "R.previous").mkdir()
+    (tmp_path / "R.previous" / "summary.json").write_text("{}")
     notes = files.check_writable(out, replace=True)
     assert notes[0] == f"deleted the older result {tmp_path / 'R.previous'}" and len(notes) == 2
-    (tmp_path / "R.previous").rmdir()
+    shutil.rmtree(tmp_path / "R.previous")
     (tmp_path / "R.previous").write_text("x")
     with pytest.raises(files.ResultDirError, match="is not a directory"):
         files.check_writable(out, replace=True)
@@ -394,6 +397,7 @@ def test_atomic_directory_replaces_keeps_one_previous_and_cleans_up(tmp_path):
     with files.atomic_directory(out) as tmp:
         assert tmp.parent == tmp_path and tmp.name.startswith(f".R-{os.getpid()}-")
         (tmp / "a").write_text("1")
+        (tmp / "summary.json").write_text("{}")
         assert not out.exists()
     assert (out / "a").read_text() == "1"
     mask = os.umask(0)
@@ -402,6 +406,7 @@ def test_atomic_directory_replaces_keeps_one_previous_and_cleans_up(tmp_path):
     for text in ("2", "3"):
         with files.atomic_directory(out) as tmp:
             (tmp / "a").write_text(text)
+            (tmp / "summary.json").write_text("{}")
     assert (out / "a").read_text() == "3"
     assert (tmp_path / "R.previous" / "a").read_text() == "2"  # one generation kept
     with pytest.raises(RuntimeError, match="boom"):

@@ -95,6 +95,7 @@ def test_a_previous_that_is_a_file_is_refused_before_the_run(bladder_fmu, tmp_pa
     sc = write_scenario(tmp_path / "s.toml", days=1.0)
     out = tmp_path / "R"
     out.mkdir()
+    (out / "summary.json").write_text("{}\n")
     (tmp_path / "R.previous").write_text("not a directory")
     rc = main(["run", str(sc), "--out", str(out), "--fmu", str(bladder_fmu), "--force"])
     assert rc == 2

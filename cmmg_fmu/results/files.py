@@ -9,6 +9,7 @@ import json
 import os
 import platform
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -53,7 +54,7 @@ def result_lock(out_dir: str | Path) -> Iterator[Path]:
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     path = lock_path(out_dir)
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = _open_lock(path)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -82,6 +83,24 @@ def result_lock(out_dir: str | Path) -> Iterator[Path]:
             os.close(fd)
 
 
+def _open_lock(path: Path) -> int:
+    """The lock file, opened without following a symbolic link (one planted there would have
+    its target truncated) and only if it is a regular file."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise ResultDirError(
+                f"{path} is a symbolic link, not this program's lock file; remove it"
+            ) from None
+        raise
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ResultDirError(f"{path} is not a regular file, so not this program's lock; remove it")
+    return fd
+
+
 def remove_stale_temporaries(out_dir: str | Path) -> list[Path]:
     """Remove the temporary result directories (``.NAME-PID-*``) and checkpoint temporaries
     that processes killed with SIGKILL left beside ``out_dir`` (their pid is gone); called
@@ -106,18 +125,27 @@ def remove_stale_temporaries(out_dir: str | Path) -> list[Path]:
     return removed
 
 
+def _must_be_a_result(directory: Path, marker: str) -> None:
+    if not (directory / marker).is_file() or (directory / marker).is_symlink():
+        raise ResultDirError(
+            f"{directory} has no {marker}, so it is not a result of this program; --force "
+            "replaces only results: move it away yourself or use another --out"
+        )
+
+
 def backup_path(out_dir: str | Path) -> Path:
     """Where ``--force`` keeps the result it replaces."""
     out_dir = Path(out_dir)
     return out_dir.with_name(out_dir.name + ".previous")
 
 
-def check_writable(out_dir: str | Path, replace: bool) -> list[str]:
+def check_writable(out_dir: str | Path, replace: bool, marker: str = "summary.json") -> list[str]:
     """Refuse, before a run starts, a result directory that its end could not replace.
 
     Returns what replacing it will do (one line each), for the command to say. Raises
     ResultDirError if ``out_dir`` exists and ``replace`` is false, or if it or its backup
-    is something other than a directory.
+    is something other than a directory, or a directory without ``marker`` (the file each
+    result of this program has): ``--force`` replaces results, never a user's directory.
     """
     out_dir = Path(out_dir)
     backup = backup_path(out_dir)
@@ -129,12 +157,14 @@ def check_writable(out_dir: str | Path, replace: bool) -> list[str]:
             raise ResultDirError(
                 f"{out_dir} exists; pass --force to replace it (it is kept as {backup.name})"
             )
+        _must_be_a_result(out_dir, marker)
         if backup.exists() or backup.is_symlink():
             if not backup.is_dir() or backup.is_symlink():
                 raise ResultDirError(
                     f"{backup} exists and is not a directory: --force keeps the replaced "
                     f"result there; remove or rename it"
                 )
+            _must_be_a_result(backup, marker)
             notes.append(f"deleted the older result {backup}")
         notes.append(f"the replaced result is kept as {backup}")
     return notes

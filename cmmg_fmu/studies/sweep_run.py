@@ -201,7 +201,7 @@ def _prepare(sweep: Sweep, matrix: list[dict], out: Path, resume: bool, force: b
                 f"kept as {out.name}.previous)"
             )
         try:
-            notes = check_writable(out, replace=True)
+            notes = check_writable(out, replace=True, marker=DEFINITION)
         except ResultDirError as err:
             raise SweepDirError(str(err)) from None
         backup = backup_path(out)
