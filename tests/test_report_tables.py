@@ -337,19 +337,23 @@ def dead_pid() -> int:
 def test_the_lock_removes_only_the_temporaries_of_dead_processes(tmp_path):
     dead = dead_pid()
     out = tmp_path / "R"
-    stale_dir = tmp_path / f".R-{dead}-abc"
-    live_dir = tmp_path / f".R-{os.getpid()}-def"
-    other = tmp_path / f".Rx-{dead}-abc"  # another directory's
-    odd = tmp_path / ".R-notapid-abc"
-    for d in (stale_dir, live_dir, other, odd):
+    stale_dir = tmp_path / f".R-{dead}-abc_1234"  # tempfile.mkdtemp's 8 random characters
+    live_dir = tmp_path / f".R-{os.getpid()}-def_5678"
+    other = tmp_path / f".Rx-{dead}-abc_1234"  # another directory's
+    odd = tmp_path / ".R-notapid-abc_1234"
+    users = tmp_path / f".R-{dead}-notes"  # the user's: not this program's pattern
+    for d in (stale_dir, live_dir, other, odd, users):
         d.mkdir()
+    users_file = tmp_path / f".R-{dead}-abcd1234"  # the pattern, but a file
+    users_file.write_text("mine\n")
+    users_tmp = tmp_path / "R.partial" / f"notes.{dead}.tmp"
     (stale_dir / "cycles.csv").write_text("half\n")
     partial = tmp_path / "R.partial"
     partial.mkdir()
     stale_tmp = partial / f"checkpoint.json.{dead}.tmp"
     live_tmp = partial / f"checkpoint.json.{os.getpid()}.tmp"
     checkpoint = partial / "checkpoint.json"
-    for f in (stale_tmp, live_tmp, checkpoint):
+    for f in (stale_tmp, live_tmp, checkpoint, users_tmp):
         f.write_text("{}")
     files.lock_path(out).write_text("123456789012\n")  # a killed holder's, longer than ours
     with files.result_lock(out) as lock:
@@ -362,6 +366,7 @@ def test_the_lock_removes_only_the_temporaries_of_dead_processes(tmp_path):
     assert not stale_dir.exists() and not stale_tmp.exists()
     assert live_dir.exists() and live_tmp.exists() and checkpoint.exists()
     assert other.exists() and odd.exists()
+    assert users.exists() and users_file.exists() and users_tmp.exists()
     assert sorted(p.name for p in files.remove_stale_temporaries(out)) == []
 
 

@@ -8,6 +8,7 @@ import fcntl
 import json
 import os
 import platform
+import re
 import shutil
 import stat
 import tempfile
@@ -102,27 +103,35 @@ def _open_lock(path: Path) -> int:
 
 
 def remove_stale_temporaries(out_dir: str | Path) -> list[Path]:
-    """Remove the temporary result directories (``.NAME-PID-*``) and checkpoint temporaries
-    that processes killed with SIGKILL left beside ``out_dir`` (their pid is gone); called
-    under the directory's lock, so no live writer's files are touched."""
+    """Remove the temporary result directories and checkpoint temporaries that processes
+    killed with SIGKILL left beside ``out_dir``: only names of exactly this program's
+    patterns (``atomic_directory``'s ``.NAME-PID-XXXXXXXX``, a directory; the checkpoint's
+    ``checkpoint.json.PID.tmp``, a file; never a symbolic link) whose pid is not alive.
+    Called under the directory's lock, so no live writer's files are touched."""
     out_dir = Path(out_dir)
-    removed = []
-    candidates = list(out_dir.parent.glob(f".{out_dir.name}-*-*"))
+    temporary_dir = re.compile(rf"\.{re.escape(out_dir.name)}-(\d+)-{_MKDTEMP_SUFFIX}")
+    candidates = [(p, temporary_dir, True) for p in out_dir.parent.glob(f".{out_dir.name}-*-*")]
     partial = out_dir.with_name(out_dir.name + ".partial")
-    candidates += list(partial.glob("*.tmp")) if partial.is_dir() else []
-    for path in candidates:
-        prefix = f".{out_dir.name}-"
-        if path.name.startswith(prefix):
-            pid_text = path.name[len(prefix) :].split("-", 1)[0]
-        else:
-            pid_text = path.name.split(".")[-2]
-        if pid_text.isdigit() and not pid_alive(int(pid_text)):
-            if path.is_dir():
+    if partial.is_dir() and not partial.is_symlink():
+        candidates += [(p, _CHECKPOINT_TMP, False) for p in partial.glob("*.tmp")]
+    removed = []
+    for path, pattern, is_dir in candidates:
+        match = pattern.fullmatch(path.name)
+        if match is None or path.is_symlink() or path.is_dir() != is_dir:
+            continue
+        if not pid_alive(int(match.group(1))):
+            if is_dir:
                 shutil.rmtree(path, ignore_errors=True)
             else:
                 path.unlink(missing_ok=True)
             removed.append(path)
     return removed
+
+
+#: The random part of a name from tempfile.mkdtemp (its _RandomNameSequence: 8 characters).
+_MKDTEMP_SUFFIX = "[a-z0-9_]{8}"
+#: A checkpoint's temporary file (gr/master.py save_checkpoint).
+_CHECKPOINT_TMP = re.compile(r"checkpoint\.json\.(\d+)\.tmp")
 
 
 def _must_be_a_result(directory: Path, marker: str) -> None:
