@@ -197,7 +197,7 @@ def test_what_a_killed_run_left_behind_is_removed_by_the_next_writer(tmp_path):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()  # fmt: skip
     out = tmp_path / "R"
-    left = tmp_path / f".R-{dead}-abc123"
+    left = tmp_path / f".R-{dead}-abc12345"  # mkdtemp: 8 random characters
     left.mkdir()
     (tmp_path / "R.partial").mkdir()
     ckpt_tmp = tmp_path / "R.partial" / f"checkpoint.json.{dead}.tmp"
