@@ -32,6 +32,7 @@ import contextlib
 import logging
 import os
 import platform
+import re
 import shutil
 import subprocess
 import sys
@@ -52,6 +53,9 @@ from .model_description import rewrite_model_description
 log = logging.getLogger(__name__)
 
 SHIM_SOURCE = Path(__file__).parent / "shim" / "fmi2_status_shim.c"
+#: Work directories of builds, in the temporary directory: this prefix, the builder's pid,
+#: "-" and tempfile's 8 random characters.
+WORK_PREFIX = "cmmg_fmu_build_"
 PACKAGE_DIR = Path(cmmg_fmu.__file__).parent
 #: What of ``cmmg_fmu`` the slave imports; the rest (master, CLI) stays out of the FMU.
 PACKAGE_SUBSET = ("__init__.py", "physics", "parameters", "fmu")
@@ -215,6 +219,28 @@ def libpython() -> str:
     return soname
 
 
+def _remove_stale_work_dirs() -> None:
+    """Remove the work directories of builds killed with SIGKILL (no cleanup ran): this
+    user's, of exactly the pattern of WORK_PREFIX, whose pid is gone."""
+    pattern = re.compile(rf"{WORK_PREFIX}(\d+)-[a-z0-9_]{{8}}")
+    for path in Path(tempfile.gettempdir()).glob(f"{WORK_PREFIX}*-*"):
+        match = pattern.fullmatch(path.name)
+        if match is None or path.is_symlink() or not path.is_dir():
+            continue
+        if path.stat().st_uid == os.getuid() and not _pid_alive(int(match.group(1))):
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # another user's process
+    return True
+
+
 def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
     if not identifier.isidentifier() or not all(c.isalnum() or c in "-" for c in guid):
         raise BuildError(f"unexpected modelIdentifier {identifier!r} or GUID {guid!r}")
@@ -361,7 +387,8 @@ def build_fmu(out_dir: Path | str, slave: str = "bladder") -> Path:
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
 
-    with tempfile.TemporaryDirectory(prefix="cmmg_fmu_build_") as tmp:
+    _remove_stale_work_dirs()
+    with tempfile.TemporaryDirectory(prefix=f"{WORK_PREFIX}{os.getpid()}-") as tmp:
         work = Path(tmp)
         stage = work / "stage"
         stage.mkdir()

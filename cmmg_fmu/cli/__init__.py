@@ -11,6 +11,7 @@ import signal
 import sys
 import threading
 
+from ..cosim.fmu_cache import FMUCacheError
 from ..cosim.interrupts import Interrupted
 
 #: The command-group modules, in the order of ``cmmg --help``.
@@ -61,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except BrokenPipeError:  # stdout closed early (``cmmg scenarios | head``): quietly
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
+    except FMUCacheError as err:  # a cached FMU that is not this user's own
+        print(f"cmmg {args.command if args else 'cmmg'}: {err}", file=sys.stderr)
         return 1
     except OSError as err:  # a file or directory the command cannot read or write
         where = f": {err.filename}" if err.filename else ""

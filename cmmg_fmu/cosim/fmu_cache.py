@@ -17,6 +17,7 @@ import hashlib
 import importlib.util
 import os
 import platform
+import stat
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -87,21 +88,90 @@ def cache_dir() -> Path:
     return cache_root() / digest()[:16]
 
 
+class FMUCacheError(RuntimeError):
+    """A cached FMU this program will not run (not its own); the message says what to do."""
+
+
+def _hash_path(fmu_path: Path) -> Path:
+    """The SHA-256 of the FMU's bytes, recorded when this program built it."""
+    return fmu_path.with_name(fmu_path.name + ".sha256")
+
+
+def _file_sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as file:
+        for block in iter(lambda: file.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _check_owned(path: Path) -> None:
+    """Refuse a cache file or directory that another user owns or could write: an FMU is
+    code, and one planted in a shared cache would run as the next user to run a command."""
+    st = path.lstat()
+    if st.st_uid != os.getuid():
+        raise FMUCacheError(
+            f"{path} in the FMU cache belongs to uid {st.st_uid}, not to you; cmmg runs only "
+            "FMUs it built for you: set CMMG_FMU_CACHE to a directory of your own"
+        )
+    if st.st_mode & 0o022:
+        raise FMUCacheError(
+            f"{path} in the FMU cache is writable by others (mode {stat.S_IMODE(st.st_mode):o}); "
+            "set CMMG_FMU_CACHE to a directory of your own, or chmod go-w it"
+        )
+
+
+def _why_rebuild(path: Path) -> str | None:
+    """Why the cached FMU ``path`` (which exists) must be built again, or None if it is the
+    one this program built there; FMUCacheError if it is not ours to replace."""
+    _check_owned(path.parent)
+    if path.is_symlink() or not path.is_file():
+        return "it is not a regular file"
+    _check_owned(path)
+    recorded = _hash_path(path)
+    if not recorded.is_file() or recorded.is_symlink():
+        return "no hash was recorded when it was built"
+    _check_owned(recorded)
+    if recorded.read_text(encoding="ascii", errors="replace").strip() != _file_sha256(path):
+        return "its content is not what was built (cut short or changed)"
+    return None
+
+
 def fmu(slave: str = "bladder", rebuild: bool = False) -> Path:
     """Path of the built-in ``slave``'s FMU in the cache, built there if it is missing (or if
-    ``rebuild``). Built atomically, so concurrent commands at worst build it twice."""
+    ``rebuild``), and also if it is not byte for byte the FMU this program built there (the
+    SHA-256 recorded at the build). Built atomically, so concurrent commands at worst build
+    it twice."""
     if slave not in FMU_NAMES:
         raise ValueError(f"slave {slave!r} is not one of the built-in FMUs: {', '.join(FMU_NAMES)}")
     directory = cache_dir()
     path = directory / FMU_NAMES[slave]
-    if rebuild or not path.exists():
-        from fmu_build import build_fmu
+    why = "rebuild asked for" if rebuild else None
+    if not rebuild and (path.exists() or path.is_symlink()):
+        why = _why_rebuild(path)
+        if why is None:
+            return path
+        print(f"cmmg: building {path.name} again: {why}", file=sys.stderr)
+    directory.mkdir(mode=0o755, parents=True, exist_ok=True)  # writable by its owner only
+    _check_owned(directory)
+    from fmu_build import build_fmu
 
-        # its "built ..." line is a note, not the command's output (which docs quote)
-        with contextlib.redirect_stdout(sys.stderr):
-            built = build_fmu(directory, slave)
-        assert built == path, f"fmu_build named the FMU {built.name}, not {path.name}"
+    # its "built ..." line is a note, not the command's output (which docs quote)
+    with contextlib.redirect_stdout(sys.stderr):
+        built = build_fmu(directory, slave)
+    assert built == path, f"fmu_build named the FMU {built.name}, not {path.name}"
+    _record_hash(path)
     return path
+
+
+def _record_hash(path: Path) -> None:
+    """Write the FMU's SHA-256 beside it, atomically (a reader sees the old hash or the new)."""
+    recorded = _hash_path(path)
+    tmp = recorded.with_name(f".{recorded.name}.{os.getpid()}.tmp")
+    flags = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_NOFOLLOW
+    with os.fdopen(os.open(tmp, flags, 0o644), "w", encoding="ascii") as file:
+        file.write(_file_sha256(path) + "\n")
+    os.replace(tmp, recorded)
 
 
 def fmus_for_scenario(scenario, rebuild: bool = False) -> Path:
