@@ -5,11 +5,15 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from . import out_file
+
 
 def _calibrate(args) -> int:
     from ..parameters import lab_data
     from ..studies import calibration
 
+    if out_file.refused("calibrate", args.out, args.force, (args.data,)):
+        return 2
     try:
         data = lab_data.load(args.data)
         values, steps = calibration.from_lab_data(data)
@@ -57,6 +61,8 @@ def _calibrate_gr(args) -> int:
 
     if args.rounds < 1:
         print(f"cmmg calibrate-gr: --rounds {args.rounds}: need at least 1", file=sys.stderr)
+        return 2
+    if out_file.refused("calibrate-gr", args.out, args.force, (args.scenario, args.data)):
         return 2
     try:
         sc = scenario.load(shipped.resolve(args.scenario))
@@ -143,6 +149,7 @@ def register(sub) -> None:
     p = sub.add_parser("calibrate", help="parameters from lab data by Appendix B")
     p.add_argument("data", help="a lab data file, e.g. scenarios/data/sham_rat.toml")
     p.add_argument("--out", required=True, help="parameter file to write (TOML)")
+    out_file.add_force(p)
     p.set_defaults(func=_calibrate)
 
     p = sub.add_parser("calibrate-alpha", help="fit alpha to a void duration (Appendix B)")
@@ -163,4 +170,5 @@ def register(sub) -> None:
     p.add_argument("--rounds", type=int, default=2, help="with --data: rounds of the fit (2)")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of the cached build")
     add_rebuild(p)
+    out_file.add_force(p)
     p.set_defaults(func=_calibrate_gr)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from . import out_file
+
 
 def _parameter_value(text: str) -> bool | int | float:
     if text in ("true", "false"):
@@ -49,6 +51,9 @@ def _export_ssp(args) -> int:
         args.urethra_pressure,
         args.urethra_flow,
     )
+    inputs = (args.bladder, args.urethra)
+    if out_file.refused("export-ssp", args.out, args.force, inputs):
+        return 2
     try:
         parameters = _parameters(args.parameter)
     except ValueError as err:
@@ -84,6 +89,7 @@ def _export_ssp(args) -> int:
 def register(sub) -> None:
     p = sub.add_parser("export-ssp", help="write the bladder + urethra system as an SSP")
     p.add_argument("--out", required=True, help="the .ssp file to write")
+    out_file.add_force(p)
     p.add_argument(
         "--urethra",
         help="urethra FMU with a pressure input and a flow output (default: LinearUrethra.fmu, "
