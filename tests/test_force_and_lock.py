@@ -66,3 +66,20 @@ def test_force_on_a_result_says_what_it_will_do(tmp_path):
         f"deleted the older result {tmp_path / 'out.previous'}",
         f"the replaced result is kept as {tmp_path / 'out.previous'}",
     ]
+
+
+@pytest.mark.parametrize("out", ["/", ".", "..", "results/.."])
+def test_an_out_that_names_no_new_directory_is_one_line(out, capsys, tmp_path, monkeypatch):
+    """--out / or . ended in a ValueError traceback."""
+    from pathlib import Path
+
+    from cmmg_fmu.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    scenario = Path(__file__).resolve().parents[1] / "scenarios" / "sham.toml"
+    assert main(["run", str(scenario), "--out", out]) == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"cmmg run: --out {Path(out)} is not a directory a result can be moved to (the root, "
+        "the current or a parent directory); give a new directory, e.g. results/run1\n"
+    )

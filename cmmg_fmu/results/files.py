@@ -38,8 +38,14 @@ class ResultDirError(RuntimeError):
 
 
 def lock_path(out_dir: str | Path) -> Path:
-    """The lock file of ``out_dir``: beside it, hidden."""
+    """The lock file of ``out_dir``: beside it, hidden. ResultDirError if ``out_dir`` names
+    no directory a result can replace (``/``, ``.``, ``..``: a result is moved into place)."""
     out_dir = Path(out_dir)
+    if out_dir.name in ("", ".", ".."):
+        raise ResultDirError(
+            f"--out {out_dir} is not a directory a result can be moved to (the root, the "
+            "current or a parent directory); give a new directory, e.g. results/run1"
+        )
     return out_dir.with_name(f".{out_dir.name}.lock")
 
 
