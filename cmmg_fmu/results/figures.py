@@ -463,13 +463,39 @@ def figures_from_directory(directory: str | Path, pool=None) -> list[str]:
 
 def _worker_start() -> None:
     """A figure worker: matplotlib imported before the run needs it; the signals are the
-    parent's to handle (it ends the pool), so a Ctrl-C prints nothing here."""
+    parent's to handle (it ends the pool), so a Ctrl-C prints nothing here.
+
+    The worker leaves the parent's process group: a SIGTERM to the group (what timeout,
+    Slurm and systemd send) killed workers at any moment, one of them now and then while it
+    held the pool's task queue lock, and the parent's Pool.terminate then waited for that
+    lock for ever (2 of 8 tries of ``cmmg figures``). Only the parent ends the workers now,
+    and the kernel kills a worker whose parent is gone (PR_SET_PDEATHSIG), so a parent
+    killed outright leaves none behind."""
+    import os
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    os.setpgid(0, 0)
+    _die_with_parent()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     _plt().figure()  # the first figure loads the Agg backend and the fonts
+
+
+def _die_with_parent() -> None:
+    """SIGKILL to this process when its parent ends (Linux prctl PR_SET_PDEATHSIG)."""
+    import ctypes
+    import ctypes.util
+    import os
+    import signal
+
+    PR_SET_PDEATHSIG = 1  # linux/prctl.h
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return
+    ctypes.CDLL(name, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() == 1:  # the parent was gone before the request was made
+        os._exit(1)
 
 
 def worker_pool(processes: int = 2):
