@@ -10,16 +10,14 @@
  * program needs no XML parser.
  *
  *   cmmg_c_host [--free-after-finalize] FMU_DIR MODEL_IDENTIFIER GUID STEP N_STEPS [ARG...]
- *     --free-after-finalize  after the run, finalize the Python interpreter the FMU started
- *          (as a host that embeds Python does before its static destructors run), call
- *          fmi2DoStep once more (printing "after_finalize_doStep=<status>") and free the
- *          instance from an atexit handler; the FMU must neither crash nor call into Python
+ *     --free-after-finalize  then Py_FinalizeEx, one more fmi2DoStep (its status printed) and
+ *          fmi2FreeInstance from atexit, as OMSimulator frees FMUs after Python has ended
  *     ARG  s:VR:VALUE   set Real VR to VALUE before exitInitializationMode
  *          r:VR:NAME    print Real VR as NAME after the last step
  *          i:VR:NAME    print Integer VR as NAME after the last step
  *
  * Exit status: 0 ok, 1 usage, 2 binary not loadable, 3 instantiation failed, 4 an FMI call
- * returned fmi2Error or worse (the function is named on stderr), 5 Python not finalized.
+ * returned fmi2Error or worse (the function is named on stderr), 5 no Python to finalize.
  *
  * Build: cc -std=c99 -Wall -Wextra -O2 -o cmmg_c_host cmmg_c_host.c -ldl
  */
@@ -217,31 +215,19 @@ static int simulate(const Api *api, fmi2Component c, double step, long n, int ar
     return print_values(api, c, argc, argv) && ok(api->Terminate(c), "fmi2Terminate");
 }
 
-/* What the atexit handler frees. */
-static Api exit_api;
-static fmi2Component exit_instance = NULL;
+static struct { Api api; fmi2Component c; } at_exit; /* what free_at_exit frees */
+static void free_at_exit(void) { at_exit.api.FreeInstance(at_exit.c); }
 
-static void free_at_exit(void)
-{
-    exit_api.FreeInstance(exit_instance);
-}
-
-/* Py_FinalizeEx of the interpreter the FMU runs in, from this thread, which takes the GIL
- * first (the FMU released it). 0 if the process has no Python. */
+/* Py_FinalizeEx of the FMU's interpreter, after taking the GIL the FMU released. */
 static int finalize_python(void)
 {
-    void *ensure = dlsym(RTLD_DEFAULT, "PyGILState_Ensure");
-    void *finalize = dlsym(RTLD_DEFAULT, "Py_FinalizeEx");
-    if (ensure == NULL || finalize == NULL) {
-        fprintf(stderr, "cmmg_c_host: no Python in this process to finalize\n");
+    int (*ensure)(void) = NULL, (*finalize)(void) = NULL;
+    if (!resolve(RTLD_DEFAULT, "PyGILState_Ensure", &ensure) ||
+        !resolve(RTLD_DEFAULT, "Py_FinalizeEx", &finalize)) {
         return 0;
     }
-    int (*ensure_gil)(void) = NULL;
-    int (*finalize_ex)(void) = NULL;
-    memcpy(&ensure_gil, &ensure, sizeof ensure);
-    memcpy(&finalize_ex, &finalize, sizeof finalize);
-    ensure_gil();
-    return finalize_ex() == 0;
+    ensure();
+    return finalize() == 0;
 }
 
 static int usage(void)
@@ -254,10 +240,8 @@ static int usage(void)
 int main(int argc, char **argv)
 {
     int free_after_finalize = argc > 1 && strcmp(argv[1], "--free-after-finalize") == 0;
-    if (free_after_finalize) {
-        --argc;
-        ++argv;
-    }
+    argc -= free_after_finalize;
+    argv += free_after_finalize;
     if (argc < 6) {
         return usage();
     }
@@ -298,16 +282,13 @@ int main(int argc, char **argv)
         return 3;
     }
     int success = simulate(&api, c, step, n, argc - 6, argv + 6);
-    if (success && free_after_finalize) {
-        if (!finalize_python()) {
-            return 5;
-        }
+    if (success && free_after_finalize) { /* rc 5: no Python to finalize */
+        int finalized = finalize_python();
         printf("after_finalize_doStep=%d\n", (int)api.DoStep(c, (double)n * step, step, fmi2True));
-        exit_api = api;
-        exit_instance = c;
+        at_exit.api = api, at_exit.c = c;
         atexit(free_at_exit);
         printf("status=ok\n");
-        return 0;
+        return finalized ? 0 : 5;
     }
     api.FreeInstance(c);
     if (!success) {
