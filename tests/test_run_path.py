@@ -116,6 +116,7 @@ def test_force_keeps_the_old_result_as_previous(bladder_fmu, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "cycles.csv").write_text("old result\n")
+    (out / "summary.json").write_text("{}\n")  # what makes it a result --force may replace
     argv = ["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu)]
     assert main(argv) == 2  # refused without --force, untouched
     assert (out / "cycles.csv").read_text() == "old result\n"
@@ -147,6 +148,7 @@ def test_a_failure_while_writing_leaves_no_result_and_the_old_one_intact(
     assert not out.exists()
     out.mkdir()
     (out / "cycles.csv").write_text("old result\n")
+    (out / "summary.json").write_text("{}\n")  # what makes it a result --force may replace
     assert main([*argv, "--force"]) == 1
     assert (out / "cycles.csv").read_text() == "old result\n"
     assert not out.with_name("out.previous").exists()
@@ -176,13 +178,14 @@ def test_a_run_killed_while_writing_leaves_nothing_that_looks_finished(
     if existing:
         out.mkdir()
         (out / "cycles.csv").write_text("old result\n")
+        (out / "summary.json").write_text("{}\n")  # a result: --force may replace it
     argv = ["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu), "--force"]
     proc = subprocess.run(
         [sys.executable, "-c", KILL_WHILE_WRITING, *argv], capture_output=True, timeout=300
     )
     assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
     if existing:
-        assert sorted(os.listdir(out)) == ["cycles.csv"]
+        assert sorted(os.listdir(out)) == ["cycles.csv", "summary.json"]
         assert (out / "cycles.csv").read_text() == "old result\n"
     else:
         assert not out.exists()
