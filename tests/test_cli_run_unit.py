@@ -277,13 +277,13 @@ def test_force_keeps_the_replaced_result_as_previous_and_says_so(tmp_path, capsy
     rc, lines, err = run(capsys, path, "--out", out, "--force")
     assert rc == 0
     assert (previous / "mine.txt").read_text() == "old\n"
-    assert lines[0] == f"  the replaced result is kept as {previous}"
+    assert lines[0] == f"  --force will keep the replaced result as {previous}"
     assert lines[1] == f"0 rows; results in {out}"
     rc, lines, err = run(capsys, path, "--out", out, "--force")
     assert rc == 0
     assert lines[:2] == [
-        f"  deleted the older result {previous}",
-        f"  the replaced result is kept as {previous}",
+        f"  --force will delete the older result {previous}",
+        f"  --force will keep the replaced result as {previous}",
     ]
     assert (previous / "cycles.csv").exists() and not (previous / "mine.txt").exists()
 

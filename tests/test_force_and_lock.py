@@ -63,8 +63,8 @@ def test_force_on_a_result_says_what_it_will_do(tmp_path):
         d.mkdir()
         (d / "summary.json").write_text("{}")
     assert files.check_writable(out, replace=True) == [
-        f"deleted the older result {tmp_path / 'out.previous'}",
-        f"the replaced result is kept as {tmp_path / 'out.previous'}",
+        f"--force will delete the older result {tmp_path / 'out.previous'}",
+        f"--force will keep the replaced result as {tmp_path / 'out.previous'}",
     ]
 
 

@@ -378,12 +378,15 @@ def test_check_writable(tmp_path):
     with pytest.raises(files.ResultDirError, match="pass --force"):
         files.check_writable(out, replace=False)
     assert files.check_writable(out, replace=True) == [
-        f"the replaced result is kept as {tmp_path / 'R.previous'}"
+        f"--force will keep the replaced result as {tmp_path / 'R.previous'}"
     ]
     (tmp_path / "R.previous").mkdir()
     (tmp_path / "R.previous" / "summary.json").write_text("{}")
     notes = files.check_writable(out, replace=True)
-    assert notes[0] == f"deleted the older result {tmp_path / 'R.previous'}" and len(notes) == 2
+    assert (
+        notes[0] == f"--force will delete the older result {tmp_path / 'R.previous'}"
+        and len(notes) == 2
+    )
     shutil.rmtree(tmp_path / "R.previous")
     (tmp_path / "R.previous").write_text("x")
     with pytest.raises(files.ResultDirError, match="is not a directory"):

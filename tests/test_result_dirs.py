@@ -86,9 +86,9 @@ def test_force_says_what_it_deletes(bladder_fmu, tmp_path, capsys):
     assert main(base) == 2
     assert "exists; pass --force" in capsys.readouterr().err
     assert main([*base, "--force"]) == 0
-    assert "replaced result is kept as" in capsys.readouterr().out
+    assert "will keep the replaced result as" in capsys.readouterr().out
     assert main([*base, "--force"]) == 0
-    assert "deleted the older result" in capsys.readouterr().out
+    assert "will delete the older result" in capsys.readouterr().out
 
 
 def test_a_previous_that_is_a_file_is_refused_before_the_run(bladder_fmu, tmp_path, capsys):

@@ -57,6 +57,8 @@ def _run_locked(args, sc, out: Path) -> int:
     partial = out.with_name(out.name + ".partial")
     checkpoint = partial / "checkpoint.json"
     notes = files.check_writable(out, args.force)
+    for note in notes:  # before anything is replaced or deleted
+        print(f"  {note}")
     if args.resume and not checkpoint.exists():
         print(f"cmmg run: nothing to resume: no {checkpoint}", file=sys.stderr)
         return 2
@@ -89,8 +91,6 @@ def _run_locked(args, sc, out: Path) -> int:
             print(f"cmmg run: {files.write_failure(err, out)}{kept()}", file=sys.stderr)
             return 1
     shutil.rmtree(partial, ignore_errors=True)
-    for note in notes:
-        print(f"  {note}")
     print(f"{len(result.rows)} rows; results in {out}")
     missed = [d for d in sc.trace_days if d not in result.traces]
     if missed:

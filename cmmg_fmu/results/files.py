@@ -157,7 +157,8 @@ def backup_path(out_dir: str | Path) -> Path:
 def check_writable(out_dir: str | Path, replace: bool, marker: str = "summary.json") -> list[str]:
     """Refuse, before a run starts, a result directory that its end could not replace.
 
-    Returns what replacing it will do (one line each), for the command to say. Raises
+    Returns what replacing it will do (one line each), for the command to say before it
+    does it. Raises
     ResultDirError if ``out_dir`` exists and ``replace`` is false, or if it or its backup
     is something other than a directory, or a directory without ``marker`` (the file each
     result of this program has): ``--force`` replaces results, never a user's directory.
@@ -180,8 +181,8 @@ def check_writable(out_dir: str | Path, replace: bool, marker: str = "summary.js
                     f"result there; remove or rename it"
                 )
             _must_be_a_result(backup, marker)
-            notes.append(f"deleted the older result {backup}")
-        notes.append(f"the replaced result is kept as {backup}")
+            notes.append(f"--force will delete the older result {backup}")
+        notes.append(f"--force will keep the replaced result as {backup}")
     return notes
 
 

@@ -204,12 +204,12 @@ def _prepare(sweep: Sweep, matrix: list[dict], out: Path, resume: bool, force: b
             notes = check_writable(out, replace=True, marker=DEFINITION)
         except ResultDirError as err:
             raise SweepDirError(str(err)) from None
+        for note in notes:  # before anything is replaced or deleted
+            print(f"  {note}", file=sys.stderr)
         backup = backup_path(out)
         if backup.exists():
             shutil.rmtree(backup)
         os.replace(out, backup)
-        for note in notes:
-            print(f"  {note}", file=sys.stderr)
     out.mkdir(parents=True)
     (out / DEFINITION).write_text(
         json.dumps({**definition, "versions": _versions()}, indent=2, default=str)
