@@ -61,8 +61,11 @@ def problems(fig, name: str) -> list[str]:
              for ax in fig.axes if ax.get_visible()]  # fmt: skip
     boxes += [(repr(t.get_text()), t.get_window_extent(renderer)) for t in texts(fig)]
     for what, box in boxes:
-        if box.x0 < canvas.x0 - 1 or box.x1 > canvas.x1 + 1 or box.y0 < canvas.y0 - 1 or (
-            box.y1 > canvas.y1 + 1
+        if (
+            box.x0 < canvas.x0 - 1
+            or box.x1 > canvas.x1 + 1
+            or box.y0 < canvas.y0 - 1
+            or (box.y1 > canvas.y1 + 1)
         ):
             found.append(f"{name}: outside the canvas: {what}")
     for t in texts(fig):
@@ -115,8 +118,15 @@ def test_a_homeostatic_series_is_flat_and_says_so(tmp_path, drawn):
     """An m_m that stays at 1 to 1e-5 (as sham.toml's does): its note says to how many digits
     it is constant."""
     rows = [
-        {"tau_days": d, "phase": "void", "m_smc": 1.0 - 1e-5 * (d % 2), "thickness_mm": 1.0,
-         "lambda_Rm": 1.29, "lambda_m_F": 1.5, "mass_g": 0.11}  # fmt: skip
+        {
+            "tau_days": d,
+            "phase": "void",
+            "m_smc": 1.0 - 1e-5 * (d % 2),
+            "thickness_mm": 1.0,
+            "lambda_Rm": 1.29,
+            "lambda_m_F": 1.5,
+            "mass_g": 0.11,
+        }  # fmt: skip
         for d in range(10)
     ]
     figures.smc_growth(rows, figures.Context(name="flat", obstructed=False), tmp_path / "s.png")

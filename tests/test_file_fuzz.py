@@ -22,6 +22,7 @@ from hypothesis import strategies as st
 from cmmg_fmu import scenario
 from cmmg_fmu.cosim.inprocess import InProcessHost
 from cmmg_fmu.fmu import bladder_slave
+from cmmg_fmu.fmu.guarded import seal, unseal
 from cmmg_fmu.gr import master
 from cmmg_fmu.parameters import ParameterFileError, checks, get, load_file
 
@@ -171,7 +172,7 @@ def _toml(value) -> str:
 # ---------------------------------------------------------------------- checkpoints
 @pytest.fixture(scope="module")
 def checkpoint(bladder_fmu, tmp_path_factory):
-    """A real checkpoint of a short obstructed run, and its scenario."""
+    """A real checkpoint of a short obstructed run, its scenario and its rows file."""
     from scenario_files import write_scenario
 
     where = tmp_path_factory.mktemp("fuzz-ckpt")
@@ -179,7 +180,13 @@ def checkpoint(bladder_fmu, tmp_path_factory):
     path = where / "run.partial" / "checkpoint.json"
     path.parent.mkdir()
     master.run(sc, bladder_fmu, checkpoint=path)
-    return sc, path.read_bytes()
+    logs = {kind: master.log_path(path, kind).read_bytes() for kind in ("rows", "traces")}
+    return sc, path.read_bytes(), logs
+
+
+def _logged(logs: dict) -> dict:
+    """The rows and traces of a checkpoint's append-only files, as read_checkpoint adds them."""
+    return {kind: [json.loads(line) for line in text.splitlines()] for kind, text in logs.items()}
 
 
 def _paths(obj, prefix=()):
@@ -203,18 +210,21 @@ def _set(doc, path, value):
 @FUZZ
 @given(corruption=edits)
 def test_corrupted_checkpoint_bytes(checkpoint, tmp_path_factory, corruption):
-    sc, good = checkpoint
+    sc, good, rows = checkpoint
     path = tmp_path_factory.mktemp("c") / "run.partial"
     path.mkdir()
     path = path / "checkpoint.json"
     bad = _corrupt(good, corruption)
     path.write_bytes(bad)
+    for kind, text in rows.items():
+        master.log_path(path, kind).write_bytes(text)
     try:
         data = master.read_checkpoint(path)
     except master.CheckpointError as err:
         assert "checkpoint.json" in one_line(err)
         return
-    assert data == json.loads(good)  # accepted only if its content is the checkpoint's
+    # accepted only if its content is the checkpoint's
+    assert data == json.loads(good) | _logged(rows)
 
 
 @FUZZ
@@ -222,11 +232,11 @@ def test_corrupted_checkpoint_bytes(checkpoint, tmp_path_factory, corruption):
 def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
     """A writer that was not sane (a checksum over bad values): every value is checked, the
     FMU state's by the slave itself; what is accepted runs."""
-    sc, good = checkpoint
-    data = json.loads(good)
+    sc, good, rows = checkpoint
+    data = json.loads(good) | _logged(rows)
     run = master._Run(sc, get("sham").values() | sc.overrides, None, None)
     if fmu:
-        state = json.loads(base64.b64decode(data["fmu_state"]))
+        state = json.loads(unseal(base64.b64decode(data["fmu_state"])))
         paths = list(_paths(state))
         path, _ = paths[pick % len(paths)]
         _set(state, path, value)
@@ -239,7 +249,7 @@ def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
         try:
             host.start({})
             try:
-                host.deserialize(json.dumps(state).encode(), data["t"])
+                host.deserialize(seal(json.dumps(state).encode()), data["t"])
             except FMICallException:
                 return  # refused by the slave as a whole: fine
             host.step(10.0)
@@ -255,7 +265,8 @@ def test_checkpoint_values_with_a_good_checksum(checkpoint, pick, value, fmu):
     _set(data, path, value)
     data["checksum"] = master.checkpoint_checksum(data)
     try:
-        master._check_checkpoint_values(data, run.t_end, Path("checkpoint.json"))
+        changes = len(run._schedule())
+        master._check_checkpoint_values(data, run.t_end, Path("checkpoint.json"), changes=changes)
     except master.CheckpointError as err:
         one_line(err)
         return

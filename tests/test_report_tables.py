@@ -7,6 +7,7 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import stat
 import subprocess
 import sys
@@ -336,19 +337,23 @@ def dead_pid() -> int:
 def test_the_lock_removes_only_the_temporaries_of_dead_processes(tmp_path):
     dead = dead_pid()
     out = tmp_path / "R"
-    stale_dir = tmp_path / f".R-{dead}-abc"
-    live_dir = tmp_path / f".R-{os.getpid()}-def"
-    other = tmp_path / f".Rx-{dead}-abc"  # another directory's
-    odd = tmp_path / ".R-notapid-abc"
-    for d in (stale_dir, live_dir, other, odd):
+    stale_dir = tmp_path / f".R-{dead}-abc_1234"  # tempfile.mkdtemp's 8 random characters
+    live_dir = tmp_path / f".R-{os.getpid()}-def_5678"
+    other = tmp_path / f".Rx-{dead}-abc_1234"  # another directory's
+    odd = tmp_path / ".R-notapid-abc_1234"
+    users = tmp_path / f".R-{dead}-notes"  # the user's: not this program's pattern
+    for d in (stale_dir, live_dir, other, odd, users):
         d.mkdir()
+    users_file = tmp_path / f".R-{dead}-abcd1234"  # the pattern, but a file
+    users_file.write_text("mine\n")
+    users_tmp = tmp_path / "R.partial" / f"notes.{dead}.tmp"
     (stale_dir / "cycles.csv").write_text("half\n")
     partial = tmp_path / "R.partial"
     partial.mkdir()
     stale_tmp = partial / f"checkpoint.json.{dead}.tmp"
     live_tmp = partial / f"checkpoint.json.{os.getpid()}.tmp"
     checkpoint = partial / "checkpoint.json"
-    for f in (stale_tmp, live_tmp, checkpoint):
+    for f in (stale_tmp, live_tmp, checkpoint, users_tmp):
         f.write_text("{}")
     files.lock_path(out).write_text("123456789012\n")  # a killed holder's, longer than ours
     with files.result_lock(out) as lock:
@@ -361,6 +366,7 @@ def test_the_lock_removes_only_the_temporaries_of_dead_processes(tmp_path):
     assert not stale_dir.exists() and not stale_tmp.exists()
     assert live_dir.exists() and live_tmp.exists() and checkpoint.exists()
     assert other.exists() and odd.exists()
+    assert users.exists() and users_file.exists() and users_tmp.exists()
     assert sorted(p.name for p in files.remove_stale_temporaries(out)) == []
 
 
@@ -368,15 +374,20 @@ def test_check_writable(tmp_path):
     out = tmp_path / "R"
     assert files.check_writable(out, replace=False) == []
     out.mkdir()
+    (out / "summary.json").write_text("{}")  # what makes a directory a result
     with pytest.raises(files.ResultDirError, match="pass --force"):
         files.check_writable(out, replace=False)
     assert files.check_writable(out, replace=True) == [
-        f"the replaced result is kept as {tmp_path / 'R.previous'}"
+        f"--force will keep the replaced result as {tmp_path / 'R.previous'}"
     ]
     (tmp_path / "R.previous").mkdir()
+    (tmp_path / "R.previous" / "summary.json").write_text("{}")
     notes = files.check_writable(out, replace=True)
-    assert notes[0] == f"deleted the older result {tmp_path / 'R.previous'}" and len(notes) == 2
-    (tmp_path / "R.previous").rmdir()
+    assert (
+        notes[0] == f"--force will delete the older result {tmp_path / 'R.previous'}"
+        and len(notes) == 2
+    )
+    shutil.rmtree(tmp_path / "R.previous")
     (tmp_path / "R.previous").write_text("x")
     with pytest.raises(files.ResultDirError, match="is not a directory"):
         files.check_writable(out, replace=True)
@@ -394,6 +405,7 @@ def test_atomic_directory_replaces_keeps_one_previous_and_cleans_up(tmp_path):
     with files.atomic_directory(out) as tmp:
         assert tmp.parent == tmp_path and tmp.name.startswith(f".R-{os.getpid()}-")
         (tmp / "a").write_text("1")
+        (tmp / "summary.json").write_text("{}")
         assert not out.exists()
     assert (out / "a").read_text() == "1"
     mask = os.umask(0)
@@ -402,6 +414,7 @@ def test_atomic_directory_replaces_keeps_one_previous_and_cleans_up(tmp_path):
     for text in ("2", "3"):
         with files.atomic_directory(out) as tmp:
             (tmp / "a").write_text(text)
+            (tmp / "summary.json").write_text("{}")
     assert (out / "a").read_text() == "3"
     assert (tmp_path / "R.previous" / "a").read_text() == "2"  # one generation kept
     with pytest.raises(RuntimeError, match="boom"):

@@ -86,15 +86,16 @@ def test_force_says_what_it_deletes(bladder_fmu, tmp_path, capsys):
     assert main(base) == 2
     assert "exists; pass --force" in capsys.readouterr().err
     assert main([*base, "--force"]) == 0
-    assert "replaced result is kept as" in capsys.readouterr().out
+    assert "will keep the replaced result as" in capsys.readouterr().out
     assert main([*base, "--force"]) == 0
-    assert "deleted the older result" in capsys.readouterr().out
+    assert "will delete the older result" in capsys.readouterr().out
 
 
 def test_a_previous_that_is_a_file_is_refused_before_the_run(bladder_fmu, tmp_path, capsys):
     sc = write_scenario(tmp_path / "s.toml", days=1.0)
     out = tmp_path / "R"
     out.mkdir()
+    (out / "summary.json").write_text("{}\n")
     (tmp_path / "R.previous").write_text("not a directory")
     rc = main(["run", str(sc), "--out", str(out), "--fmu", str(bladder_fmu), "--force"])
     assert rc == 2
@@ -196,7 +197,7 @@ def test_what_a_killed_run_left_behind_is_removed_by_the_next_writer(tmp_path):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                           capture_output=True, text=True).stdout.strip()  # fmt: skip
     out = tmp_path / "R"
-    left = tmp_path / f".R-{dead}-abc123"
+    left = tmp_path / f".R-{dead}-abc12345"  # mkdtemp: 8 random characters
     left.mkdir()
     (tmp_path / "R.partial").mkdir()
     ckpt_tmp = tmp_path / "R.partial" / f"checkpoint.json.{dead}.tmp"

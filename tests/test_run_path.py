@@ -18,6 +18,7 @@ from importlib import metadata
 from pathlib import Path
 
 import pytest
+from scenario_files import checkpoint_rows, rewrite_checkpoint_rows
 
 from cmmg_fmu import __version__, scenario
 from cmmg_fmu.cli import main
@@ -82,11 +83,11 @@ def test_resume_carries_the_checkpoint_over(bladder_fmu, reference, tmp_path, mo
     data = json.loads(checkpoint.read_text())
     t_checkpoint = data["t"] / 86400.0 - 2.0  # tau, days
     assert 4.0 < t_checkpoint < 8.0
-    n_before = len(data["rows"])
-    for row in data["rows"]:
+    saved = checkpoint_rows(checkpoint)
+    n_before = len(saved)
+    for row in saved:
         row["void_volume_ml"] = 123.456  # a value no run computes
-    data["checksum"] = master.checkpoint_checksum(data)  # an edit the checksum accepts
-    checkpoint.write_text(json.dumps(data))
+    rewrite_checkpoint_rows(checkpoint, saved)  # an edit the checksums accept
 
     assert main(["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu), "--resume"]) == 0
     resumed, full = read_rows(out / "cycles.csv"), read_rows(uninterrupted / "cycles.csv")
@@ -116,6 +117,7 @@ def test_force_keeps_the_old_result_as_previous(bladder_fmu, tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "cycles.csv").write_text("old result\n")
+    (out / "summary.json").write_text("{}\n")  # what makes it a result --force may replace
     argv = ["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu)]
     assert main(argv) == 2  # refused without --force, untouched
     assert (out / "cycles.csv").read_text() == "old result\n"
@@ -147,6 +149,7 @@ def test_a_failure_while_writing_leaves_no_result_and_the_old_one_intact(
     assert not out.exists()
     out.mkdir()
     (out / "cycles.csv").write_text("old result\n")
+    (out / "summary.json").write_text("{}\n")  # what makes it a result --force may replace
     assert main([*argv, "--force"]) == 1
     assert (out / "cycles.csv").read_text() == "old result\n"
     assert not out.with_name("out.previous").exists()
@@ -176,13 +179,14 @@ def test_a_run_killed_while_writing_leaves_nothing_that_looks_finished(
     if existing:
         out.mkdir()
         (out / "cycles.csv").write_text("old result\n")
+        (out / "summary.json").write_text("{}\n")  # a result: --force may replace it
     argv = ["run", str(path), "--out", str(out), "--fmu", str(bladder_fmu), "--force"]
     proc = subprocess.run(
         [sys.executable, "-c", KILL_WHILE_WRITING, *argv], capture_output=True, timeout=300
     )
     assert proc.returncode == -signal.SIGKILL, proc.stderr[-2000:]
     if existing:
-        assert sorted(os.listdir(out)) == ["cycles.csv"]
+        assert sorted(os.listdir(out)) == ["cycles.csv", "summary.json"]
         assert (out / "cycles.csv").read_text() == "old result\n"
     else:
         assert not out.exists()
@@ -270,7 +274,8 @@ def test_the_docs_lines_read_traces_csv(reference):
 
     _, out = reference
     page = (ROOT / "docs" / "quickstart.md").read_text()
-    block = page.split("runs these lines on a run's traces.csv -->\n```python\n", 1)[1].split("```", 1)[0]
+    label = "runs these lines on a run's traces.csv -->\n```python\n"
+    block = page.split(label, 1)[1].split("```", 1)[0]
     lines = [line.split("  #")[0] for line in block.splitlines()]
     assert len(lines) == 3
     with open(out / "traces.csv", newline="") as f:

@@ -16,6 +16,7 @@ from collections.abc import Iterable
 from fmpy.fmi1 import FMICallException
 from pythonfmu.enums import Fmi2Status
 
+from .. import __version__
 from ..fmu.bladder_slave import CMMGBladder
 from . import interrupts
 from .host import HeldOutputs
@@ -36,6 +37,8 @@ class InProcessHost:
             {"Integer": self._get_ints, "Boolean": self._get_bools},
         )  # fmt: skip
         self.t = 0.0
+        #: The slave is this package's own code: its version is the build a checkpoint names.
+        self.identity = {"in_process": __version__}
         interrupts.acquire()
 
     def _check(self, function: str) -> None:

@@ -156,9 +156,78 @@ _CHECKPOINTED = (
     "next_checkpoint",
 )
 CHECKPOINT_DAYS = 2.0
-#: ... and at most once in this many seconds of wall time after the first: a checkpoint holds
-#: every row so far, and at every 2 days a fast run spent a tenth of its time encoding them.
+#: ... and at most once in this many seconds of wall time after the first: the work a kill
+#: loses is bounded in wall time, and a checkpoint's FMU state is not free to take.
 CHECKPOINT_SECONDS = 5.0
+
+
+def log_path(checkpoint: Path, kind: str) -> Path:
+    """The file of a checkpoint's ``kind`` ("rows" or "traces"), one JSON line per item,
+    appended at every checkpoint with only the items new since the last one: a run's rows
+    and traces are encoded once, not at every checkpoint (the checkpoint names each file by
+    count, length and SHA-256; a tail written after it, by a save that was killed, is not
+    the checkpoint's)."""
+    return checkpoint.with_name(f"{checkpoint.stem}.{kind}.jsonl")
+
+
+def rows_path(checkpoint: Path) -> Path:
+    """The rows file of a checkpoint (``log_path``)."""
+    return log_path(checkpoint, "rows")
+
+
+class _AppendLog:
+    """One append-only file of a checkpoint, as the last checkpoint left it."""
+
+    def __init__(self, kind: str):
+        self.kind, self.count, self.length = kind, 0, 0
+        self.hash = hashlib.sha256()
+
+    def append(self, checkpoint: Path, items: list) -> dict:
+        """Append ``items[self.count:]`` after cutting off what a killed save may have
+        appended beyond the last checkpoint; the entry the checkpoint names the file by."""
+        new = b"".join(json.dumps(x).encode("utf-8") + b"\n" for x in items[self.count :])
+        flags = os.O_WRONLY | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        with os.fdopen(os.open(log_path(checkpoint, self.kind), flags, 0o644), "wb") as file:
+            file.truncate(self.length)
+            file.seek(self.length)
+            file.write(new)
+        self.hash.update(new)
+        self.count, self.length = len(items), self.length + len(new)
+        return {"count": self.count, "bytes": self.length, "sha256": self.hash.hexdigest()}
+
+    def read(self, checkpoint: Path, saved, way_out: str) -> list:
+        """The items the checkpoint names by ``saved``, their SHA-256 checked (CheckpointError
+        naming the file otherwise); this log then continues after them."""
+        path = log_path(checkpoint, self.kind)
+        if not (
+            isinstance(saved, dict)
+            and set(saved) == {"count", "bytes", "sha256"}
+            and all(isinstance(saved[k], int) and saved[k] >= 0 for k in ("count", "bytes"))
+        ):
+            raise CheckpointError(
+                f"{checkpoint}: {self.kind}_file = {saved!r} is not a count, length and hash"
+            )
+        try:
+            with path.open("rb") as file:
+                text = file.read(saved["bytes"])
+        except OSError as err:
+            raise CheckpointError(f"{path}: cannot be read ({err}); {way_out}") from None
+        digest = hashlib.sha256(text)
+        if len(text) != saved["bytes"] or digest.hexdigest() != saved["sha256"]:
+            raise CheckpointError(
+                f"{path}: its first {saved['bytes']} bytes are not those the checkpoint "
+                f"recorded (the file was changed, cut short or damaged); not resumed; {way_out}"
+            )
+        try:
+            items = [json.loads(line) for line in text.decode("utf-8").splitlines()]
+        except (UnicodeDecodeError, ValueError, RecursionError) as err:
+            raise CheckpointError(
+                f"{path}: not JSON lines ({err}); not resumed; {way_out}"
+            ) from None
+        if len(items) != saved["count"]:
+            raise CheckpointError(f"{path}: {len(items)} lines, not {saved['count']}")
+        self.count, self.length, self.hash = saved["count"], saved["bytes"], digest
+        return items
 
 
 class CheckpointError(ValueError):
@@ -176,8 +245,10 @@ def checkpoint_checksum(data: dict) -> str:
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
-def read_checkpoint(path: Path) -> dict:
-    """The checkpoint's JSON, its keys and checksum checked (CheckpointError naming ``path``)."""
+def read_checkpoint(path: Path, logs: dict | None = None) -> dict:
+    """The checkpoint's JSON, its keys and checksum checked (CheckpointError naming ``path``),
+    with the rows and traces of its append-only files (read into ``logs``, if given, which
+    then continue after them)."""
     way_out = (
         f"delete {path.parent} to start the run afresh (without --resume)"
         if path.parent.name.endswith(".partial")
@@ -189,7 +260,8 @@ def read_checkpoint(path: Path) -> dict:
         raise CheckpointError(
             f"{path}: not a readable checkpoint ({type(err).__name__}: {err}); {way_out}"
         ) from None
-    keys = {"scenario", "t", "fmu_state", "gr_state", "reference", "rows", "traces", "master"}
+    keys = {"scenario", "t", "fmu_state", "gr_state", "reference", "master"}
+    keys |= {f"{kind}_file" for kind in _LOGGED}
     if not isinstance(data, dict) or not keys <= set(data):
         raise CheckpointError(f"{path}: not a checkpoint of cmmg run (keys missing); {way_out}")
     if data.get("checksum") != checkpoint_checksum(data):
@@ -197,17 +269,65 @@ def read_checkpoint(path: Path) -> dict:
             f"{path}: its checksum does not match its content (the file was changed or "
             f"damaged); not resumed; {way_out}"
         )
+    logs = logs if logs is not None else {kind: _AppendLog(kind) for kind in _LOGGED}
+    for kind in _LOGGED:
+        data[kind] = logs[kind].read(path, data[f"{kind}_file"], way_out)
     return data
+
+
+#: What a checkpoint keeps in append-only files (``log_path``) rather than in itself.
+_LOGGED = ("rows", "traces")
 
 
 def _finite(x) -> bool:
     return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
 
 
+def _first_difference(saved, now, where: str = "") -> str | None:
+    """The first key path at which two JSON values differ, with both values; None if equal."""
+    if isinstance(saved, dict) and isinstance(now, dict):
+        for key in sorted(set(saved) | set(now), key=str):
+            if key not in saved or key not in now:
+                side = "the checkpoint" if key not in now else "this run"
+                return f"{where}{key} is only in {side}"
+            found = _first_difference(saved[key], now[key], f"{where}{key}.")
+            if found is not None:
+                return found
+        return None
+    if saved != now or type(saved) is not type(now):
+        return f"{where.rstrip('.')} was {saved!r} and is {now!r} now"
+    return None
+
+
+def _check_same_run(data: dict, scenario: dict, values: dict, identity, path: Path) -> None:
+    """Refuse (one line naming what changed) a checkpoint of another scenario, other
+    parameter values or another build of the FMU: its rows and states were computed with
+    those, and a resumed run would mix two runs in one table."""
+    for key, now, what in (
+        ("scenario", scenario, "the scenario"),
+        ("values", values, "a parameter value (the parameter set or the scenario's overrides)"),
+        ("fmu", identity, "the FMU (another build or another file)"),
+    ):
+        if key not in data:
+            raise CheckpointError(f"{path}: it does not record {key}; not resumed")
+        changed = _first_difference(data[key], json.loads(json.dumps(now)))
+        if changed is not None:
+            raise CheckpointError(
+                f"{path}: {what} changed since the checkpoint ({changed}); not resumed; "
+                "start the run afresh or undo the change"
+            )
+
+
 def _check_checkpoint_values(
-    data: dict, t_end: float, path: Path, checkpointed: tuple[str, ...] = _CHECKPOINTED
+    data: dict,
+    t_end: float,
+    path: Path,
+    checkpointed: tuple[str, ...] = _CHECKPOINTED,
+    *,
+    changes: int,
 ) -> None:
-    """Every restored number in its range (a checksum does not prove the writer was sane)."""
+    """Every restored number in its range (a checksum does not prove the writer was sane);
+    ``changes``: the number of input changes in the scenario's schedule."""
 
     def bad(what: str) -> CheckpointError:
         return CheckpointError(f"{path}: {what}; not resumed")
@@ -234,8 +354,9 @@ def _check_checkpoint_values(
             raise bad(f"master.{name} = {m[name]!r} is not a finite number")
     if not (_finite(m["chunk"]) and m["chunk"] > 0.0):
         raise bad(f"master.chunk = {m['chunk']!r} must be a number of seconds > 0")
-    if not (isinstance(m["changes_done"], int) and 0 <= m["changes_done"] <= 2):
-        raise bad(f"master.changes_done = {m['changes_done']!r} must be 0, 1 or 2")
+    done = m["changes_done"]
+    if not (isinstance(done, int) and not isinstance(done, bool) and 0 <= done <= changes):
+        raise bad(f"master.changes_done = {done!r} must be 0 to {changes} (the schedule's changes)")
     if not isinstance(m["pending_traces"], list) or not all(map(_finite, m["pending_traces"])):
         raise bad(f"master.pending_traces = {m['pending_traces']!r} is not a list of days")
     if not isinstance(data["fmu_state"], str):
@@ -266,6 +387,7 @@ class _Run:
         self.checkpoint: Path | None = None
         self.next_checkpoint = CHECKPOINT_DAYS * DAY
         self._saved_at: float | None = None  # time.monotonic() of the last checkpoint
+        self._logs = {kind: _AppendLog(kind) for kind in _LOGGED}
 
     # ---------------------------------------------------------------------- main loop
     def go(self) -> RunResult:
@@ -297,6 +419,8 @@ class _Run:
         self._saved_at = time.monotonic()
         data = {
             "scenario": self.sc.to_dict(),
+            "values": self.values,
+            "fmu": getattr(self.host, "identity", None),
             "t": self.host.t,
             "fmu_state": base64.b64encode(self.host.serialize()).decode("ascii"),
             "gr_state": self.state.as_vector(),
@@ -307,14 +431,15 @@ class _Run:
                 self.result.reference.Q_mean,
                 self.result.reference.contractile_range,
             ],
-            "rows": self.result.rows,
-            "traces": [[day, trace] for day, trace in self.result.traces.items()],
+            "rows_file": self._logs["rows"].append(self.checkpoint, self.result.rows),
+            "traces_file": self._logs["traces"].append(
+                self.checkpoint, [[day, trace] for day, trace in self.result.traces.items()]
+            ),
             "master": {name: getattr(self, name) for name in self.checkpointed},
         }
         # The checksum is taken on the content as it is, not on what a reader loads: the
         # content is JSON's own types with string keys, so both encode to the same canonical
-        # text (tuples read back as lists, floats exactly), and the rows, which grow with the
-        # run, are encoded twice, not three times and decoded once. The file keeps key order.
+        # text (tuples read back as lists, floats exactly). The file keeps key order.
         data["checksum"] = checkpoint_checksum(data)
         tmp = self.checkpoint.with_name(f"{self.checkpoint.name}.{os.getpid()}.tmp")
         tmp.write_text(json.dumps(data))
@@ -325,10 +450,13 @@ class _Run:
         changed: its checksum and every value are checked before anything is restored)."""
         if self.checkpoint is None or not self.checkpoint.exists():
             raise FileNotFoundError(f"no checkpoint to resume from at {self.checkpoint}")
-        data = read_checkpoint(self.checkpoint)
-        if data["scenario"] != json.loads(json.dumps(self.sc.to_dict())):
-            raise CheckpointError(f"{self.checkpoint} belongs to another scenario; not resumed")
-        _check_checkpoint_values(data, self.t_end, self.checkpoint, self.checkpointed)
+        data = read_checkpoint(self.checkpoint, self._logs)
+        identity = getattr(self.host, "identity", None)
+        _check_same_run(data, self.sc.to_dict(), self.values, identity, self.checkpoint)
+        changes = len(self._schedule())  # all of them: nothing is restored yet
+        _check_checkpoint_values(
+            data, self.t_end, self.checkpoint, self.checkpointed, changes=changes
+        )
         try:
             fmu_state = base64.b64decode(data["fmu_state"], validate=True)
         except ValueError:

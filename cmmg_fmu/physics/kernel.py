@@ -45,6 +45,7 @@ def _own_arrays(obj, **sizes) -> None:
     for name, n in sizes.items():
         setattr(obj, name, [0.0] * n)
 
+
 # ----------------------------------------------------------------------------- Brent
 
 

@@ -10,7 +10,9 @@ import json
 import math
 import os
 import platform
+import re
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -39,8 +41,14 @@ class ResultDirError(RuntimeError):
 
 
 def lock_path(out_dir: str | Path) -> Path:
-    """The lock file of ``out_dir``: beside it, hidden."""
+    """The lock file of ``out_dir``: beside it, hidden. ResultDirError if ``out_dir`` names
+    no directory a result can replace (``/``, ``.``, ``..``: a result is moved into place)."""
     out_dir = Path(out_dir)
+    if out_dir.name in ("", ".", ".."):
+        raise ResultDirError(
+            f"--out {out_dir} is not a directory a result can be moved to (the root, the "
+            "current or a parent directory); give a new directory, e.g. results/run1"
+        )
     return out_dir.with_name(f".{out_dir.name}.lock")
 
 
@@ -56,7 +64,7 @@ def result_lock(out_dir: str | Path) -> Iterator[Path]:
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     path = lock_path(out_dir)
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = _open_lock(path)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -85,28 +93,62 @@ def result_lock(out_dir: str | Path) -> Iterator[Path]:
             os.close(fd)
 
 
+def _open_lock(path: Path) -> int:
+    """The lock file, opened without following a symbolic link (one planted there would have
+    its target truncated) and only if it is a regular file."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as err:
+        if err.errno == errno.ELOOP:
+            raise ResultDirError(
+                f"{path} is a symbolic link, not this program's lock file; remove it"
+            ) from None
+        raise
+    if not stat.S_ISREG(os.fstat(fd).st_mode):
+        os.close(fd)
+        raise ResultDirError(f"{path} is not a regular file, so not this program's lock; remove it")
+    return fd
+
+
 def remove_stale_temporaries(out_dir: str | Path) -> list[Path]:
-    """Remove the temporary result directories (``.NAME-PID-*``) and checkpoint temporaries
-    that processes killed with SIGKILL left beside ``out_dir`` (their pid is gone); called
-    under the directory's lock, so no live writer's files are touched."""
+    """Remove the temporary result directories and checkpoint temporaries that processes
+    killed with SIGKILL left beside ``out_dir``: only names of exactly this program's
+    patterns (``atomic_directory``'s ``.NAME-PID-XXXXXXXX``, a directory; the checkpoint's
+    ``checkpoint.json.PID.tmp``, a file; never a symbolic link) whose pid is not alive.
+    Called under the directory's lock, so no live writer's files are touched."""
     out_dir = Path(out_dir)
-    removed = []
-    candidates = list(out_dir.parent.glob(f".{out_dir.name}-*-*"))
+    temporary_dir = re.compile(rf"\.{re.escape(out_dir.name)}-(\d+)-{_MKDTEMP_SUFFIX}")
+    candidates = [(p, temporary_dir, True) for p in out_dir.parent.glob(f".{out_dir.name}-*-*")]
     partial = out_dir.with_name(out_dir.name + ".partial")
-    candidates += list(partial.glob("*.tmp")) if partial.is_dir() else []
-    for path in candidates:
-        prefix = f".{out_dir.name}-"
-        if path.name.startswith(prefix):
-            pid_text = path.name[len(prefix) :].split("-", 1)[0]
-        else:
-            pid_text = path.name.split(".")[-2]
-        if pid_text.isdigit() and not pid_alive(int(pid_text)):
-            if path.is_dir():
+    if partial.is_dir() and not partial.is_symlink():
+        candidates += [(p, _CHECKPOINT_TMP, False) for p in partial.glob("*.tmp")]
+    removed = []
+    for path, pattern, is_dir in candidates:
+        match = pattern.fullmatch(path.name)
+        if match is None or path.is_symlink() or path.is_dir() != is_dir:
+            continue
+        if not pid_alive(int(match.group(1))):
+            if is_dir:
                 shutil.rmtree(path, ignore_errors=True)
             else:
                 path.unlink(missing_ok=True)
             removed.append(path)
     return removed
+
+
+#: The random part of a name from tempfile.mkdtemp (its _RandomNameSequence: 8 characters).
+_MKDTEMP_SUFFIX = "[a-z0-9_]{8}"
+#: A checkpoint's temporary file (gr/master.py save_checkpoint).
+_CHECKPOINT_TMP = re.compile(r"checkpoint\.json\.(\d+)\.tmp")
+
+
+def _must_be_a_result(directory: Path, marker: str) -> None:
+    if not (directory / marker).is_file() or (directory / marker).is_symlink():
+        raise ResultDirError(
+            f"{directory} has no {marker}, so it is not a result of this program; --force "
+            "replaces only results: move it away yourself or use another --out"
+        )
 
 
 def backup_path(out_dir: str | Path) -> Path:
@@ -115,12 +157,14 @@ def backup_path(out_dir: str | Path) -> Path:
     return out_dir.with_name(out_dir.name + ".previous")
 
 
-def check_writable(out_dir: str | Path, replace: bool) -> list[str]:
+def check_writable(out_dir: str | Path, replace: bool, marker: str = "summary.json") -> list[str]:
     """Refuse, before a run starts, a result directory that its end could not replace.
 
-    Returns what replacing it will do (one line each), for the command to say. Raises
+    Returns what replacing it will do (one line each), for the command to say before it
+    does it. Raises
     ResultDirError if ``out_dir`` exists and ``replace`` is false, or if it or its backup
-    is something other than a directory.
+    is something other than a directory, or a directory without ``marker`` (the file each
+    result of this program has): ``--force`` replaces results, never a user's directory.
     """
     out_dir = Path(out_dir)
     backup = backup_path(out_dir)
@@ -132,14 +176,16 @@ def check_writable(out_dir: str | Path, replace: bool) -> list[str]:
             raise ResultDirError(
                 f"{out_dir} exists; pass --force to replace it (it is kept as {backup.name})"
             )
+        _must_be_a_result(out_dir, marker)
         if backup.exists() or backup.is_symlink():
             if not backup.is_dir() or backup.is_symlink():
                 raise ResultDirError(
                     f"{backup} exists and is not a directory: --force keeps the replaced "
                     f"result there; remove or rename it"
                 )
-            notes.append(f"deleted the older result {backup}")
-        notes.append(f"the replaced result is kept as {backup}")
+            _must_be_a_result(backup, marker)
+            notes.append(f"--force will delete the older result {backup}")
+        notes.append(f"--force will keep the replaced result as {backup}")
     return notes
 
 

@@ -109,7 +109,9 @@ def _plot(run: ShamRun, path: Path) -> None:
     ts = [r["time"] - last for r in window]
     # one quantity per panel, each on its own labelled axis
     panels = (
-        ("P", 1e3, "pressure P (kPa)"), ("Q", ML, "flow Q (ml/s)"), ("V", ML, "volume V (ml)")
+        ("P", 1e3, "pressure P (kPa)"),
+        ("Q", ML, "flow Q (ml/s)"),
+        ("V", ML, "volume V (ml)"),
     )
     axes = []
     for i, (key, unit, label) in enumerate(panels):

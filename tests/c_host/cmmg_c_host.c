@@ -9,13 +9,15 @@
  * The caller (tests/test_c_host.py) reads value references from modelDescription.xml, so this
  * program needs no XML parser.
  *
- *   cmmg_c_host FMU_DIR MODEL_IDENTIFIER GUID STEP N_STEPS [ARG...]
+ *   cmmg_c_host [--free-after-finalize] FMU_DIR MODEL_IDENTIFIER GUID STEP N_STEPS [ARG...]
+ *     --free-after-finalize  then Py_FinalizeEx, one more fmi2DoStep (its status printed) and
+ *          fmi2FreeInstance from atexit, as OMSimulator frees FMUs after Python has ended
  *     ARG  s:VR:VALUE   set Real VR to VALUE before exitInitializationMode
  *          r:VR:NAME    print Real VR as NAME after the last step
  *          i:VR:NAME    print Integer VR as NAME after the last step
  *
  * Exit status: 0 ok, 1 usage, 2 binary not loadable, 3 instantiation failed, 4 an FMI call
- * returned fmi2Error or worse (the function is named on stderr).
+ * returned fmi2Error or worse (the function is named on stderr), 5 no Python to finalize.
  *
  * Build: cc -std=c99 -Wall -Wextra -O2 -o cmmg_c_host cmmg_c_host.c -ldl
  */
@@ -213,6 +215,21 @@ static int simulate(const Api *api, fmi2Component c, double step, long n, int ar
     return print_values(api, c, argc, argv) && ok(api->Terminate(c), "fmi2Terminate");
 }
 
+static struct { Api api; fmi2Component c; } at_exit; /* what free_at_exit frees */
+static void free_at_exit(void) { at_exit.api.FreeInstance(at_exit.c); }
+
+/* Py_FinalizeEx of the FMU's interpreter, after taking the GIL the FMU released. */
+static int finalize_python(void)
+{
+    int (*ensure)(void) = NULL, (*finalize)(void) = NULL;
+    if (!resolve(RTLD_DEFAULT, "PyGILState_Ensure", &ensure) ||
+        !resolve(RTLD_DEFAULT, "Py_FinalizeEx", &finalize)) {
+        return 0;
+    }
+    ensure();
+    return finalize() == 0;
+}
+
 static int usage(void)
 {
     fprintf(stderr, "usage: cmmg_c_host FMU_DIR MODEL_IDENTIFIER GUID STEP N_STEPS "
@@ -222,6 +239,9 @@ static int usage(void)
 
 int main(int argc, char **argv)
 {
+    int free_after_finalize = argc > 1 && strcmp(argv[1], "--free-after-finalize") == 0;
+    argc -= free_after_finalize;
+    argv += free_after_finalize;
     if (argc < 6) {
         return usage();
     }
@@ -262,6 +282,14 @@ int main(int argc, char **argv)
         return 3;
     }
     int success = simulate(&api, c, step, n, argc - 6, argv + 6);
+    if (success && free_after_finalize) { /* rc 5: no Python to finalize */
+        int finalized = finalize_python();
+        printf("after_finalize_doStep=%d\n", (int)api.DoStep(c, (double)n * step, step, fmi2True));
+        at_exit.api = api, at_exit.c = c;
+        atexit(free_at_exit);
+        printf("status=ok\n");
+        return finalized ? 0 : 5;
+    }
     api.FreeInstance(c);
     if (!success) {
         return 4;
