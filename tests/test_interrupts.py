@@ -23,6 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "boo_gf1.toml"
 BAR = re.compile(r"^\S+:\s+\d+%\|")
 DAY = 86400.0
+#: a step of 2000 sham days, about 0.5 s with the compiled kernel: a signal 0.05 s in lands
+#: inside it
+LONG_STEP = 2000 * DAY
 
 
 @pytest.mark.parametrize("kind", ["fmu", "in-process"])
@@ -40,9 +43,9 @@ def test_a_signal_during_do_step_waits_until_the_step_returns(bladder_fmu, kind)
         timer = threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT))
         timer.start()
         with pytest.raises(KeyboardInterrupt):
-            host.step(60 * DAY)  # 60 sham voids: far longer than 0.05 s
+            host.step(LONG_STEP)  # 2000 sham voids: far longer than 0.05 s
         timer.join()
-        assert host.t == pytest.approx(60 * DAY + 1.0)  # the step ran to its end
+        assert host.t == pytest.approx(LONG_STEP + 1.0)  # the step ran to its end
         count = host.get_int("cycle_count")
         host.step(2 * DAY)  # the instance still works: two more daily voids
         assert host.get_int("cycle_count") - count == 2
@@ -63,7 +66,7 @@ host.start({})
 host.step(1.0)
 threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
 try:
-    host.step(60 * 86400.0)
+    host.step(2000 * 86400.0)
 except KeyboardInterrupt:
     print(host.t)
 """
@@ -82,7 +85,7 @@ def test_a_handler_set_after_the_first_host_gets_the_signal_after_the_step(bladd
         env=os.environ | {"PYTHONPATH": str(ROOT)},
     )
     assert done.returncode == 0, done.stderr[-2000:]
-    assert float(done.stdout) == pytest.approx(60 * DAY + 1.0)
+    assert float(done.stdout) == pytest.approx(LONG_STEP + 1.0)
 
 
 WHILE_LOADING = """
@@ -236,12 +239,12 @@ slave.exitInitializationMode()
 slave.doStep(0.0, 1.0)
 threading.Timer(0.05, os.kill, (os.getpid(), signal.SIGINT)).start()
 try:
-    slave.doStep(1.0, 60 * 86400.0)  # 60 sham voids: far longer than 0.05 s
+    slave.doStep(1.0, 2000 * 86400.0)  # 2000 sham voids: far longer than 0.05 s
     print("not interrupted")
 except KeyboardInterrupt as err:
     print("interrupted in", err.__traceback__.tb_next.tb_frame.f_code.co_filename)
 print("voids", slave.getInteger([vr["cycle_count"]])[0])
-slave.doStep(1.0 + 60 * 86400.0, 2 * 86400.0)
+slave.doStep(1.0 + 2000 * 86400.0, 2 * 86400.0)
 print("voids", slave.getInteger([vr["cycle_count"]])[0])
 slave.reset()
 slave.terminate()
@@ -265,4 +268,12 @@ def test_ctrl_c_in_a_plain_fmpy_host_arrives_after_the_do_step(bladder_fmu, tmp_
     assert done.returncode == 0, done.stdout + done.stderr
     lines = done.stdout.splitlines()
     assert lines[0].startswith("interrupted in ") and lines[0].endswith("fmpy/fmi2.py"), lines
-    assert lines[1:] == ["voids 60", "voids 62"]  # one sham void a day, the 60 days complete
+    reference = InProcessHost()  # the same steps, uninterrupted
+    try:
+        reference.start({})
+        reference.step(1.0)
+        reference.step(LONG_STEP)
+        voids = reference.get_int("cycle_count")
+    finally:
+        reference.close()
+    assert lines[1:] == [f"voids {voids}", f"voids {voids + 2}"]  # the long step complete
