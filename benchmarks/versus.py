@@ -68,7 +68,10 @@ def child(args: list[str], env: dict) -> tuple[float, float, str]:
     """Wall time, CPU time (user + sys) and stdout of one child process."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, *args], capture_output=True, text=True, env=env)
+    # in the tree: ``-c`` and ``-m`` put the working directory before PYTHONPATH on sys.path
+    done = subprocess.run(
+        [sys.executable, *args], capture_output=True, text=True, env=env, cwd=env["PYTHONPATH"]
+    )
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:

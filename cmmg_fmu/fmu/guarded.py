@@ -13,13 +13,13 @@ host after pythonfmu has returned.
 
 from __future__ import annotations
 
+import _signal  # signal.signal's C functions, without its enum conversions
 import functools
 import hashlib
 import json
 import signal
 import threading
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 
 from .pythonfmu_api import Fmi2Slave, Fmi2Status
 
@@ -50,6 +50,7 @@ _ENTRY_POINTS: dict[str, Callable] = {
 #: days of model time; initialisation and restoring build a cycle); the short accessors only
 #: catch it, since swapping the handler would cost more than they do.
 _HOLDS_SIGINT = frozenset({"do_step", "exit_initialization_mode", "_set_fmu_state"})
+_SIGINT = int(signal.SIGINT)
 
 
 #: The first line of a serialized state, before the SHA-256 of the JSON that follows it.
@@ -75,26 +76,31 @@ def unseal(data: bytes) -> bytes:
 
 def _entry_point(name: str, method: Callable) -> Callable:
     fallback = _ENTRY_POINTS[name]
-    holds = name in _HOLDS_SIGINT
 
-    @functools.wraps(method)
-    def entry(self, *args):
-        with self._sigint_held() if holds else _nothing_held():
+    def guarded(self, *args):
+        try:
+            return method(self, *args)
+        except BaseException as err:  # noqa: BLE001 - pythonfmu makes any exception fatal
+            if isinstance(err, KeyboardInterrupt):
+                self._hand_on_interrupt()
+            self._error(f"{name} failed: {type(err).__name__}: {err}")
+            return fallback(*args)
+
+    if name in _HOLDS_SIGINT:
+
+        def entry(self, *args):
+            held = self._hold_sigint()
             try:
-                return method(self, *args)
-            except BaseException as err:  # noqa: BLE001 - pythonfmu makes any exception fatal
-                if isinstance(err, KeyboardInterrupt):
-                    self._hand_on_interrupt()
-                self._error(f"{name} failed: {type(err).__name__}: {err}")
-                return fallback(*args)
+                return guarded(self, *args)
+            finally:
+                if held is not None:
+                    self._release_sigint(held)
 
+    else:
+        entry = guarded
+    functools.update_wrapper(entry, method)
     entry._guarded = True
     return entry
-
-
-@contextmanager
-def _nothing_held() -> Iterator[None]:
-    yield
 
 
 class GuardedSlave(Fmi2Slave):
@@ -116,24 +122,26 @@ class GuardedSlave(Fmi2Slave):
     def _error(self, message: str) -> None:
         self.log(message, Fmi2Status.error)
 
-    @contextmanager
-    def _sigint_held(self) -> Iterator[None]:
-        """SIGINT recorded, not raised, inside the block; handed on after it."""
+    def _hold_sigint(self) -> tuple[object, list[int]] | None:
+        """Record SIGINT instead of raising it until ``_release_sigint``; None where Python
+        would raise nothing (another thread, SIG_IGN or SIG_DFL). The C module's functions
+        are called: ``signal.signal`` converts to and from enums on every call, which cost
+        a tenth of a G&R run held around every doStep."""
         if threading.current_thread() is not threading.main_thread():
-            yield  # Python runs signal handlers in the main thread only
-            return
-        previous = signal.getsignal(signal.SIGINT)
-        if not callable(previous):  # SIG_IGN or SIG_DFL: Python raises nothing
-            yield
-            return
+            return None  # Python runs signal handlers in the main thread only
+        previous = _signal.getsignal(_SIGINT)
+        if not callable(previous):
+            return None
         caught: list[int] = []
-        signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-        try:
-            yield
-        finally:
-            signal.signal(signal.SIGINT, previous)
-            if caught:
-                self._hand_on_interrupt()
+        _signal.signal(_SIGINT, lambda signum, frame: caught.append(signum))
+        return previous, caught
+
+    def _release_sigint(self, held: tuple[object, list[int]]) -> None:
+        """The handler of before ``_hold_sigint`` back; a SIGINT recorded is handed on."""
+        previous, caught = held
+        _signal.signal(_SIGINT, previous)
+        if caught:
+            self._hand_on_interrupt()
 
     def _hand_on_interrupt(self) -> None:
         """Have SIGINT delivered to the host after this call: by the shim once pythonfmu has
