@@ -43,7 +43,7 @@ import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 
 from pythonfmu.builder import FmuBuilder
@@ -290,16 +290,23 @@ def _interface_table(module_name: str, shown: str) -> list:
     return list(table)
 
 
-def _resource_name(name: str, package: str | None) -> str | None:
-    """Where a file of pythonfmu's FMU goes: pythonfmu's own copy of its Python part moves
-    into the package (``None``: left out); everything else stays."""
-    prefix = "resources/pythonfmu/"
+def _resource_name(
+    name: str,
+    package: str | None,
+    builder: str = "pythonfmu",
+    left_out: Collection[str] = PYTHONFMU_LEFT_OUT,
+    vendored: str = VENDORED_PYTHONFMU,
+) -> str | None:
+    """Where a file of the FMU that ``builder`` (pythonfmu or pythonfmu3) made goes: the
+    builder's own copy of its Python part moves into the package as ``vendored`` (``None``:
+    left out); everything else stays."""
+    prefix = f"resources/{builder}/"
     if package is None or not name.startswith(prefix):
         return name
     rest = name[len(prefix) :]
-    if rest in PYTHONFMU_LEFT_OUT:
+    if rest in left_out:
         return None
-    return f"resources/{package}/{VENDORED_PYTHONFMU}/{rest}"
+    return f"resources/{package}/{vendored}/{rest}"
 
 
 def _post_process(

@@ -49,6 +49,7 @@ from .build import (
     _import_state_restored,
     _interface_table,
     _renamed,
+    _resource_name,
     find_compiler,
     package_name,
 )
@@ -201,17 +202,6 @@ def _compile_shim(compiler: str, soname: str, token: str, work: Path, out: Path)
         raise BuildError(f"compiling the FMI 3 shim failed:\n{' '.join(command)}\n{result.stderr}")
 
 
-def _resource_name(name: str, package: str) -> str | None:
-    """pythonfmu3's copy of its Python part moves into the package (``None``: left out)."""
-    prefix = "resources/pythonfmu3/"
-    if not name.startswith(prefix):
-        return name
-    rest = name[len(prefix) :]
-    if rest in PYTHONFMU3_LEFT_OUT:
-        return None
-    return f"resources/{package}/{VENDORED_PYTHONFMU3}/{rest}"
-
-
 def _post_process(
     raw: Path,
     target: Path,
@@ -239,7 +229,9 @@ def _post_process(
                     continue
                 if info.filename.startswith("binaries/"):
                     continue  # pythonfmu3's, for every platform: ours replace them
-                name = _resource_name(info.filename, package)
+                name = _resource_name(
+                    info.filename, package, "pythonfmu3", PYTHONFMU3_LEFT_OUT, VENDORED_PYTHONFMU3
+                )
                 if name is None:
                     continue
                 data = source.read(info)
