@@ -36,9 +36,9 @@ def register(sub) -> None:
         help="the paper's every stated quantity against the model",
         description="Run GF1-3 (and, unless --no-variants, six variants) through the FMU and "
         "write reproduction.md and reproduction.png: every quantity the paper states, against "
-        "the model. Each scenario is a full 8-week G&R run through the FMU (boo_gf1: about 8 s "
-        "of CPU, benchmarks/figures.py), so GF1-3 take tens of seconds on 2 workers and the "
-        "variants with them (nine runs) three times as long.",
+        "the model. Each scenario is a full 8-week G&R run through the FMU (boo_gf1: about 2.5 s "
+        "of CPU, docs/performance.md), so the nine runs take about 20 s "
+        "on 2 workers, GF1-3 alone a third of that.",
     )
     p.add_argument("--out", required=True, help="directory for reproduction.md and .png")
     p.add_argument("--fmu", help="use this CMMGBladder.fmu instead of the cached build")

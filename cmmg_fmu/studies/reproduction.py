@@ -924,13 +924,13 @@ def figure(rows: list[Row], path: str | Path) -> None:
     ax.set_yticklabels(
         [f"{r.where}: {r.statement} [{r.kind}, {r.scenario}]" for r in numeric], fontsize=6
     )
-    ax.invert_yaxis()
+    ax.set_ylim(len(numeric) - 0.5, -0.5)
     ax.set_xlabel(
-        "value / paper's value (grey: band; blue inside, red outside; circle: prediction)"
+        "value / paper's value\n(grey: band; blue inside, red outside; circle: prediction)"
     )
     ax.set_xlim(0.0, 3.0)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    # the canvas grows to the longest label instead of cutting it
+    fig.savefig(path, dpi=110, bbox_inches="tight")
     plt.close(fig)
 
 
