@@ -333,7 +333,7 @@ def _ssd(
         _tag(SSD, "SystemStructureDescription"),
         version="1.0",
         name=name,
-        generationTool=f"cmmg-fmu {__version__} (cmmg_fmu.ssp_export)",
+        generationTool=f"cmmg-fmu {__version__} (cmmg_fmu.cosim.ssp)",
         generationDateAndTime=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     )
     # Children in the order of the SSP 1.0 schema.

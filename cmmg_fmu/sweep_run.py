@@ -1,5 +1,0 @@
-"""Deprecated: use ``cmmg_fmu.studies.sweep_run`` (removed in cmmg-fmu 0.3)."""
-
-from ._deprecated import alias
-
-alias(__name__)
