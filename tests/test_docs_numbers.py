@@ -473,7 +473,9 @@ def test_flow_falls_of_decision_32_match_the_run_output():
     scenarios/boo_gf1.toml` prints (the output block of docs/results.md, rerun by
     test_docs_outputs.py), and the 4-week Q_max/Q_mean follows from them and the sham void."""
     peak, mean = quoted(
-        "results.md", r"4 weeks peak flow fall \(1\) (\S+) 4 weeks mean flow fall \(1\) (\S+) "
+        "results.md",
+        r"4 weeks peak flow fall \(1\) (\S+) (?:inside |OUTSIDE )?"
+        r"4 weeks mean flow fall \(1\) (\S+)",
     )
     ratio4, peak_pct, mean_pct = quoted(
         "model.md",

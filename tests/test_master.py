@@ -95,17 +95,19 @@ def test_committed_calibration_meets_its_targets(runs):
     assert void_at(rows, 28.0)["void_duration_s"] == pytest.approx(45.0, abs=0.5)
 
 
-def test_boo_gf1_mean_flow_falls_by_about_75_percent(runs):
-    """Section 4.2.1's "~75 %" read as the mean-flow fall (decision 32): with a linear urethra
-    the paper's own 4-week state gives at most a 67-69 % peak-flow fall, while 1 - 12/45 = 73 %
-    is the mean-flow fall. The band is the paper's "approximately" (5 points); the peak-flow
-    fall is reported beside it and stays below the mean-flow one."""
+def test_boo_gf1_flow_falls_and_which_one_is_judged(runs):
+    """Section 4.2.1's "maximum flow rate ... ~75 %" is judged on the peak-flow fall (decision
+    32), with the paper's "approximately" as the band (5 points); the mean-flow fall,
+    1 - 12/45 = 73 % from the two fitted durations, stands beside it unjudged and checks the
+    fit. The flat active pressure near lambda_m,h makes the peak-flow fall the smaller."""
     falls = report.flow_falls(runs("boo_gf1"))
-    assert falls["mean_flow_fall_at_4_weeks"] == pytest.approx(0.75, abs=0.05)
+    assert falls["mean_flow_fall_at_4_weeks"] == pytest.approx(1 - 12 / 45, abs=0.01)
     assert 0.5 < falls["peak_flow_fall_at_4_weeks"] < falls["mean_flow_fall_at_4_weeks"]
     table = {r["quantity"]: r for r in report.target_table(runs("boo_gf1"), True)}
-    assert table["mean flow fall (1)"]["inside_band"] is True
-    assert table["peak flow fall (1)"]["this_run"] == falls["peak_flow_fall_at_4_weeks"]
+    peak = table["peak flow fall (1)"]
+    assert peak["this_run"] == falls["peak_flow_fall_at_4_weeks"]
+    assert peak["inside_band"] is (abs(peak["this_run"] - 0.75) <= 0.05)
+    assert table["mean flow fall (1)"]["inside_band"] is None
 
 
 def test_growth_hypotheses_ordering(runs):

@@ -125,15 +125,16 @@ def test_target_table_of_an_obstructed_run_holds_the_4_weeks_to_the_boo_rats():
     assert peak["this_run"] == pytest.approx(1.0 - 0.03 / 0.10)
     assert mean["this_run"] == pytest.approx(1.0 - 0.022 / 0.08)  # 0.725
     assert peak["paper_model"] == mean["paper_model"] == 0.75
-    assert peak["inside_band"] is None  # decision 32: the mean-flow fall is held to 75 %
-    assert mean["inside_band"] is True  # |0.725 - 0.75| <= 0.05
-    rows[5]["Q_mean_ml_s"] = 0.016  # a fall of 0.80: on the band's edge
-    assert by_key(report.target_table(rows, True))["4 weeks", "mean flow fall (1)"][
+    # decision 32: the peak-flow fall is held to the paper's ~75 %, the mean-flow fall is not
+    assert peak["inside_band"] is (abs(peak["this_run"] - 0.75) <= 0.05)
+    assert mean["inside_band"] is None
+    rows[5]["Q_max_ml_s"] = 0.02  # a peak-flow fall of 0.80: on the band's edge
+    assert by_key(report.target_table(rows, True))["4 weeks", "peak flow fall (1)"][
         "inside_band"
-    ] is (abs((1.0 - 0.016 / 0.08) - 0.75) <= 0.05)
-    rows[5]["Q_mean_ml_s"] = 0.012  # 0.85
+    ] is (abs((1.0 - 0.02 / 0.10) - 0.75) <= 0.05)
+    rows[5]["Q_max_ml_s"] = 0.015  # 0.85
     assert (
-        by_key(report.target_table(rows, True))["4 weeks", "mean flow fall (1)"]["inside_band"]
+        by_key(report.target_table(rows, True))["4 weeks", "peak flow fall (1)"]["inside_band"]
         is False
     )
 

@@ -82,9 +82,10 @@ def target_table(rows: list[dict], obstructed: bool, data: dict | None = None) -
                     "experiment_sd": None,
                     "paper_model": FLOW_FALL,
                     "this_run": value,
-                    # the paper's ~75 % is held to the mean-flow fall (decision 32)
+                    # the paper's "maximum flow rate ... ~75 %" is the peak-flow fall; the
+                    # mean-flow fall is set by the two fitted durations (decision 32)
                     "inside_band": None
-                    if value is None or key.startswith("peak")
+                    if value is None or key.startswith("mean")
                     else abs(value - FLOW_FALL) <= FLOW_FALL_BAND,
                 }
             )
@@ -179,10 +180,10 @@ def timeline(rows: list[dict], obstructed: bool = True) -> dict | None:
         "paper": {
             "void_volume_restored_day": 14.0,
             "duration_settled_day": 28.0,
-            # Section 4.2.1: "the maximum flow rate decreases by approximately 75 %"; most
-            # likely the mean-flow fall, 1 - 12/45 (docs/model.md, decision 32)
+            # Section 4.2.1: "the maximum flow rate decreases by approximately 75 %", the
+            # peak-flow fall (docs/model.md, decision 32)
             "flow_fall": FLOW_FALL,
-            "flow_fall_reading": "mean flow (decision 32)",
+            "flow_fall_reading": "peak flow (decision 32)",
         },
     }
     out.update(flow_falls(rows))
@@ -192,7 +193,7 @@ def timeline(rows: list[dict], obstructed: bool = True) -> dict | None:
 RESTORED_FRACTION = 0.95  # a void of at least 95 % of the sham void volume counts as restored
 
 
-#: Section 4.2.1's flow fall and the band we hold the mean-flow fall to (decision 32).
+#: Section 4.2.1's flow fall and the band we hold the peak-flow fall to (decision 32).
 FLOW_FALL, FLOW_FALL_BAND = 0.75, 0.05
 
 
