@@ -52,14 +52,18 @@ def _scenarios(args) -> int:
 
 def _compare(args) -> int:
     from ..results.figures import compare_growth_laws
-    from ..results.files import read_cycles
+    from ..results.files import ResultFileError, read_cycles
 
     for d in args.runs:
         if not (Path(d) / "cycles.csv").is_file():
             print(f"cmmg compare: {d} is not a result directory of cmmg run (no cycles.csv)",
                   file=sys.stderr)  # fmt: skip
             return 2
-    runs = {Path(d).name: read_cycles(Path(d) / "cycles.csv") for d in args.runs}
+    try:
+        runs = {Path(d).name: read_cycles(Path(d) / "cycles.csv") for d in args.runs}
+    except ResultFileError as err:
+        print(f"cmmg compare: {err}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     compare_growth_laws(runs, out / "growth_laws.png")
@@ -69,11 +73,12 @@ def _compare(args) -> int:
 
 def _figures(args) -> int:
     from ..results.figures import figures_from_directory, worker_pool
+    from ..results.files import ResultFileError
 
     try:
         with worker_pool() as pool:
             drawn = figures_from_directory(args.run, pool)
-    except FileNotFoundError as err:
+    except (FileNotFoundError, ResultFileError) as err:
         print(f"cmmg figures: {err}", file=sys.stderr)
         return 2
     print(f"{len(drawn)} figures drawn in {args.run}: {', '.join(drawn)}")

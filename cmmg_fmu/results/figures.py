@@ -526,26 +526,54 @@ def figures_from_directory(directory: str | Path, pool=None) -> list[str]:
     """Draw every figure of a finished run from its cycles.csv, traces.json and
     summary.json: the key ones ``cmmg run`` drew and the rest (or all again after a change
     to this module, without running the scenario)."""
-    import json
     from types import SimpleNamespace
 
-    from ..scenario import Scenario
-    from .files import read_cycles
+    from .files import read_cycles, read_json_object
 
     directory = Path(directory)
     for name in ("cycles.csv", "summary.json", "traces.json"):
         if not (directory / name).exists():
             raise FileNotFoundError(f"{directory} is not a result directory of cmmg run: no {name}")
-    summary = json.loads((directory / "summary.json").read_text())
-    traces = json.loads((directory / "traces.json").read_text())
+    summary = read_json_object(directory / "summary.json")
     result = SimpleNamespace(
         rows=read_cycles(directory / "cycles.csv"),
-        traces={float(day): trace for day, trace in traces.items()},
-        scenario=Scenario(**summary["scenario"]),
+        traces=_traces(read_json_object(directory / "traces.json"), directory / "traces.json"),
+        scenario=_scenario(summary, directory / "summary.json"),
         values=summary.get("parameters"),
         data=summary.get("data"),
     )
     return run_figures(result, directory, pool, names=None)
+
+
+def _scenario(summary: dict, path: Path):
+    """The Scenario a summary.json records; ResultFileError naming ``path`` if it does not."""
+    from ..scenario import Scenario
+    from .files import ResultFileError
+
+    fields = summary.get("scenario")
+    if not isinstance(fields, dict):
+        raise ResultFileError(f"{path}: damaged, no scenario object")
+    try:
+        return Scenario(**fields)
+    except (TypeError, ValueError) as err:
+        raise ResultFileError(f"{path}: damaged scenario ({err})") from None
+
+
+def _traces(traces: dict, path: Path) -> dict[float, list[dict]]:
+    """Traces by day (days as numbers), each a list of samples; ResultFileError naming
+    ``path`` otherwise."""
+    from .files import ResultFileError
+
+    try:
+        by_day = {float(day): trace for day, trace in traces.items()}
+    except ValueError as err:
+        raise ResultFileError(f"{path}: damaged, a key is not a day ({err})") from None
+    for day, trace in by_day.items():
+        if not (isinstance(trace, list) and all(isinstance(s, dict) for s in trace)):
+            raise ResultFileError(
+                f"{path}: damaged, the trace of day {day:g} is not a list of samples"
+            )
+    return by_day
 
 
 def _worker_start() -> None:

@@ -277,13 +277,35 @@ def clinical_classes_worded(result: RunResult) -> list[dict]:
     return [r | {k: r[k] + NOT_A_RAT_CLASS for k in keys if r.get(k)} for r in result.rows]
 
 
+class ResultFileError(ValueError):
+    """A result file (cycles.csv, summary.json, traces.json) that is not what ``cmmg run``
+    writes: truncated, garbled or edited; the message names the file and what is wrong."""
+
+
 def read_cycles(path: str | Path) -> list[dict]:
-    """Rows of a cycles.csv with numbers parsed."""
-    with open(path, newline="") as f:
-        return [
-            {k: (v if k == "phase" or k.endswith("_class") else float(v)) for k, v in row.items()}
-            for row in csv.DictReader(f)
-        ]
+    """Rows of a cycles.csv with numbers parsed. ResultFileError if it is damaged."""
+    try:
+        with open(path, newline="") as f:
+            return [
+                {k: (v if k == "phase" or k.endswith("_class") else float(v))
+                 for k, v in row.items()}
+                for row in csv.DictReader(f)
+            ]  # fmt: skip
+    except (ValueError, TypeError, AttributeError, csv.Error) as err:
+        # A short row gives None for its missing fields, a long one a list under the key None.
+        raise ResultFileError(f"{path}: damaged, not a cycles table of cmmg run ({err})") from None
+
+
+def read_json_object(path: str | Path) -> dict:
+    """The JSON object in ``path`` (summary.json, traces.json). ResultFileError if the file
+    is not valid JSON text or holds something other than an object."""
+    try:
+        value = json.loads(Path(path).read_bytes())
+    except ValueError as err:  # JSONDecodeError and UnicodeDecodeError are ValueErrors
+        raise ResultFileError(f"{path}: damaged, not valid JSON ({err})") from None
+    if not isinstance(value, dict):
+        raise ResultFileError(f"{path}: damaged, holds a {type(value).__name__}, not an object")
+    return value
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:
