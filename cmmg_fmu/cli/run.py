@@ -131,6 +131,7 @@ def _simulate(sc, fmu: Path, checkpoint: Path, resume: bool, total: float, kept)
     from fmpy.fmi1 import FMICallException
     from tqdm import tqdm
 
+    from ..cosim.coupled import CouplingError
     from ..gr import master
 
     with tqdm(total=round(total, 3), unit="day", desc=sc.name) as bar:
@@ -151,7 +152,7 @@ def _simulate(sc, fmu: Path, checkpoint: Path, resume: bool, total: float, kept)
                 file=sys.stderr,
             )
             return 1
-        except master.RunError as err:
+        except (master.RunError, CouplingError) as err:  # e.g. a urethra that never opens
             bar.close()
             print(f"cmmg run: {err}{kept()}", file=sys.stderr)
             return 1

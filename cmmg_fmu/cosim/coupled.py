@@ -149,10 +149,8 @@ class CoupledHost:
 
     def _opening_pressure(self) -> float:
         """The pressure [Pa] at which the urethra passes Q_in (brentq on the FMU), or the
-        scenario's override."""
-        override = self.sc.urethra.get("opening_pressure")
-        if override is not None:
-            return float(override)
+        scenario's override. CouplingError if the urethra never passes Q_in, also with an
+        override: its voids would never end, the run crawling at the coupling step."""
         target = max(self.Q_in, Q_OPEN_MIN)
         hi = 1e3
         while self._urethra_flow(hi) < target:
@@ -162,6 +160,9 @@ class CoupledHost:
                     f"urethra {self.sc.urethra['model']}: {self.q_var} stays below Q_in = "
                     f"{target:g} m3/s up to {self.p_var} = {P_SEARCH_MAX:g} Pa; it never opens"
                 )
+        override = self.sc.urethra.get("opening_pressure")
+        if override is not None:
+            return float(override)
         flow = self._urethra_flow
         return KERNEL.brentq(lambda p: flow(p) - target, 0.0, hi, xtol=1e-9, rtol=1e-12)
 
