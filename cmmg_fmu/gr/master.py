@@ -20,6 +20,7 @@ import json
 import math
 import os
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -121,10 +122,44 @@ def run(
             r.load_checkpoint()
         else:
             host.start(values)
-        return r.go()
+        result = r.go()
     finally:
         if owned:
             host.close()
+    for message in physics_warnings(result):
+        warnings.warn(message, PhysicsWarning, stacklevel=2)
+    return result
+
+
+class PhysicsWarning(UserWarning):
+    """A run that ends OK whose physics points to a mistake in its inputs (often a unit)."""
+
+
+#: 1, a filled volume this many times the first void's is past any physiological bladder
+#: (decision 56)
+GROWN_VOLUME_FACTOR = 50.0
+
+
+def physics_warnings(result: RunResult) -> list[str]:
+    """What a finished run's rows say is unphysiological: no void at all, or a bladder whose
+    filled volume (R_F cubed) grew past GROWN_VOLUME_FACTOR times that of its first void
+    (decision 56)."""
+    days = result.scenario.sham_days + result.scenario.days
+    voids = [r for r in result.rows if r["phase"] == "void"]
+    if not voids:
+        return [
+            f"{result.scenario.name}: no void in {days:g} days; check the units of Q_in, "
+            "the inflow and the urethra (the sham bladder voids about once a day)"
+        ]
+    R_F = [r["R_F_mm"] for r in result.rows if math.isfinite(r["R_F_mm"])]
+    growth = (max(R_F) / voids[0]["R_F_mm"]) ** 3
+    if growth > GROWN_VOLUME_FACTOR:
+        return [
+            f"{result.scenario.name}: the filled volume grew {growth:.3g} times that of the "
+            f"first void (more than {GROWN_VOLUME_FACTOR:g}, past any physiological bladder); "
+            "check the units of the inputs"
+        ]
+    return []
 
 
 def _open_host(kind: str, fmu: str | Path | None, scenario: Scenario):
