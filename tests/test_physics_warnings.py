@@ -38,10 +38,10 @@ def test_a_run_that_voids_and_grows_little_does_not_warn(tmp_path):
     assert sum(r["phase"] == "void" for r in result.rows) >= 1
 
 
-@pytest.mark.parametrize(("stretch", "warned"), [(3.6, False), (3.8, True)])
+@pytest.mark.parametrize(("stretch", "warned"), [(9.9, False), (10.1, True)])
 def test_a_volume_past_the_bound_warns(tmp_path, stretch, warned):
-    """The rows of a real run, the radii after its first row stretched: 3.6**3 = 46.7 and
-    3.8**3 = 54.9 times the first void's volume, either side of the bound of 50."""
+    """The rows of a real run, the radii after its first row stretched: 9.9**3 = 970 and
+    10.1**3 = 1030 times the first void's volume, either side of the bound of 1000."""
     result = _run(tmp_path)
     assert result.rows[0]["phase"] == "void"
     rows = result.rows[:1] + [r | {"R_F_mm": r["R_F_mm"] * stretch} for r in result.rows[1:]]
@@ -49,5 +49,5 @@ def test_a_volume_past_the_bound_warns(tmp_path, stretch, warned):
     messages = master.physics_warnings(dataclasses.replace(result, rows=rows))
     assert messages == ([
         f"w: the filled volume grew {grown**3:.3g} times that of the first void (more than "
-        "50, past any physiological bladder); check the units of the inputs"
+        "1000, past any bladder); check the units of the inputs"
     ] if warned else [])  # fmt: skip

@@ -135,9 +135,9 @@ class PhysicsWarning(UserWarning):
     """A run that ends OK whose physics points to a mistake in its inputs (often a unit)."""
 
 
-#: 1, a filled volume this many times the first void's is past any physiological bladder
-#: (decision 56)
-GROWN_VOLUME_FACTOR = 50.0
+#: 1, a filled volume this many times the first void's (ten times its radius) is past any
+#: bladder (decision 56)
+GROWN_VOLUME_FACTOR = 1000.0
 
 
 def physics_warnings(result: RunResult) -> list[str]:
@@ -156,7 +156,7 @@ def physics_warnings(result: RunResult) -> list[str]:
     if growth > GROWN_VOLUME_FACTOR:
         return [
             f"{result.scenario.name}: the filled volume grew {growth:.3g} times that of the "
-            f"first void (more than {GROWN_VOLUME_FACTOR:g}, past any physiological bladder); "
+            f"first void (more than {GROWN_VOLUME_FACTOR:g}, past any bladder); "
             "check the units of the inputs"
         ]
     return []
