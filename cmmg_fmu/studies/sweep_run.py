@@ -93,6 +93,28 @@ def run_sweep(
         return read_table(out / TABLE)
 
 
+#: s, how long a --scheduler may take to answer a connection's handshake
+SCHEDULER_TIMEOUT = 10.0
+
+
+def probe_scheduler(address: str, timeout: float = SCHEDULER_TIMEOUT) -> None:
+    """Connect to ``address`` and complete distributed's handshake within ``timeout`` s, then
+    close; an OSError (TimeoutError) with one line otherwise. distributed's Client waits for
+    ever on a server that accepts and never answers, whatever its own timeout."""
+    import asyncio
+
+    from distributed.comm import connect
+
+    async def handshake() -> None:
+        comm = await asyncio.wait_for(connect(address, timeout=timeout), timeout)
+        await comm.close()
+
+    try:
+        asyncio.run(handshake())
+    except TimeoutError:
+        raise TimeoutError(f"no answer within {timeout:g} s") from None
+
+
 SCHEDULER_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+(:\d+)?/?$")
 
 
@@ -341,6 +363,8 @@ def _execute(
     with ExitStack() as stack:
         if scheduler is None:
             scheduler = stack.enter_context(local_cluster(n_workers))
+        else:
+            probe_scheduler(scheduler)
         client = stack.enter_context(Client(scheduler))
         client.register_plugin(FMUPlugin(data, digest, inputs))
         futures = {
