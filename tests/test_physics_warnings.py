@@ -1,5 +1,5 @@
 """A run that ends OK but whose physics says an input is wrong (often its unit) warns with
-a PhysicsWarning: no void at all, or a filled volume more than GROWN_VOLUME_FACTOR times
+a PhysicsWarning: no void and no leak at all, or a filled volume more than GROWN_VOLUME_FACTOR times
 the first void's (docs/model.md, decision 56)."""
 
 from __future__ import annotations
@@ -25,8 +25,9 @@ def _run(tmp_path, tables: str = ""):
 
 
 def test_a_run_without_a_void_warns(tmp_path):
-    """Q_in in ml/day typed as m3/s's magnitude of a thousandth: the bladder never fills."""
-    with pytest.warns(master.PhysicsWarning, match=r"^w: no void in 3 days; check the units"):
+    """Q_in a thousand times too small: the bladder never fills to the urethra's opening."""
+    words = r"^w: no void and no leak in 3 days; check the units"
+    with pytest.warns(master.PhysicsWarning, match=words):
         result = _run(tmp_path, "[parameters]\nQ_in = 9.72e-15\n")
     assert result.rows == []
 
@@ -36,6 +37,16 @@ def test_a_run_that_voids_and_grows_little_does_not_warn(tmp_path):
         warnings.simplefilter("error", master.PhysicsWarning)
         result = _run(tmp_path)
     assert sum(r["phase"] == "void" for r in result.rows) >= 1
+
+
+def test_an_obstructed_run_that_only_leaks_does_not_warn(tmp_path):
+    """It filled to the obstructed urethra's opening: its rows are leaky steps."""
+    path = tmp_path / "o.toml"
+    path.write_text(scenario_text("o", sham_days=1.0, days=2.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", master.PhysicsWarning)
+        result = master.run(scenario.load(path), None, host="in-process")
+    assert result.rows and {r["phase"] for r in result.rows} == {"leaky"}
 
 
 @pytest.mark.parametrize(("stretch", "warned"), [(9.9, False), (10.1, True)])

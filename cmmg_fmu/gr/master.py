@@ -141,16 +141,19 @@ GROWN_VOLUME_FACTOR = 1000.0
 
 
 def physics_warnings(result: RunResult) -> list[str]:
-    """What a finished run's rows say is unphysiological: no void at all, or a bladder whose
-    filled volume (R_F cubed) grew past GROWN_VOLUME_FACTOR times that of its first void
-    (decision 56)."""
+    """What a finished run's rows say is unphysiological: no void and no leak at all (the
+    bladder never filled to its urethra's opening), or a bladder whose filled volume (R_F
+    cubed) grew past GROWN_VOLUME_FACTOR times that of its first void (decision 56). An
+    obstructed run that only leaks has filled: its rows are the leaky steps."""
     days = result.scenario.sham_days + result.scenario.days
+    if not result.rows:
+        return [
+            f"{result.scenario.name}: no void and no leak in {days:g} days; check the units "
+            "of Q_in, the inflow and the urethra (the sham bladder voids about once a day)"
+        ]
     voids = [r for r in result.rows if r["phase"] == "void"]
     if not voids:
-        return [
-            f"{result.scenario.name}: no void in {days:g} days; check the units of Q_in, "
-            "the inflow and the urethra (the sham bladder voids about once a day)"
-        ]
+        return []
     R_F = [r["R_F_mm"] for r in result.rows if math.isfinite(r["R_F_mm"])]
     growth = (max(R_F) / voids[0]["R_F_mm"]) ** 3
     if growth > GROWN_VOLUME_FACTOR:
