@@ -10,6 +10,7 @@ import os
 import signal
 import sys
 import threading
+import warnings
 
 from ..cosim.fmu_cache import FMUCacheError
 from ..cosim.interrupts import Interrupted
@@ -50,6 +51,12 @@ class _Stop:
             raise Interrupted(signum)
 
 
+def _one_line_warning(message, category, filename, lineno, line=None) -> str:
+    """A warning as the command's other messages are: one line (Python's default adds the
+    source line that raised it)."""
+    return f"cmmg: {category.__name__}: {message}\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run one ``cmmg`` command; returns its exit code (128 + signal number if stopped)."""
     stop = _Stop()
@@ -57,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():  # signal's own restriction
         previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     args = None
+    formatwarning, warnings.formatwarning = warnings.formatwarning, _one_line_warning
     try:
         args = parser().parse_args(argv)
         return args.func(args)
@@ -87,6 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"cmmg {args.command}: stopped by {name}; {what}", file=sys.stderr)
         return 128 + signum
     finally:
+        warnings.formatwarning = formatwarning
         # The program itself (``cmmg``, no argv given) has done its work and only exits now: a
         # signal that lands during that exit is ignored, or it would end the process silently
         # (rc -15, found by benchmarks/interrupts.py). A caller of main(argv) gets its own back.
