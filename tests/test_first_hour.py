@@ -179,7 +179,7 @@ def test_help_describes_the_command(command, elsewhere):
     assert not description.startswith(("positional", "options")), printed
     assert len(description.split()) >= 20
     if command == "reproduce":
-        assert "s of CPU" in description and "tens of seconds" in description
+        assert "s of CPU" in description and "nine runs take about" in description
 
 
 def test_a_stop_before_the_first_checkpoint_keeps_the_out_flag(tmp_path):
