@@ -247,6 +247,12 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
+#: How the status shims (FMI 2 here, FMI 3 in fmi3.py) are compiled: a shared library that
+#: exports only the FMI functions.
+SHIM_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-fvisibility=hidden", "-pthread", "-Wall",
+              "-Wextra")  # fmt: skip
+
+
 def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
     if not identifier.isidentifier() or not all(c.isalnum() or c in "-" for c in guid):
         raise BuildError(f"unexpected modelIdentifier {identifier!r} or GUID {guid!r}")
@@ -256,14 +262,7 @@ def _compile_shim(compiler: str, identifier: str, guid: str, out: Path) -> None:
             raise BuildError(f"cannot embed the path {path!r} in the status shim")
     command = [
         compiler,
-        "-std=c99",
-        "-O2",
-        "-fPIC",
-        "-shared",
-        "-fvisibility=hidden",
-        "-pthread",
-        "-Wall",
-        "-Wextra",
+        *SHIM_FLAGS,
         f'-DSHIM_INNER_LIBRARY="{identifier}_pythonfmu.so"',
         f'-DSHIM_GUID="{guid}"',
         f'-DSHIM_PYTHON_VERSION="{sys.version_info[0]}.{sys.version_info[1]}"',

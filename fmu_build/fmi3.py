@@ -41,6 +41,7 @@ from cmmg_fmu.fmu.interface import UNITS, Variable
 
 from .build import (
     PYTHONFMU_LEFT_OUT,
+    SHIM_FLAGS,
     SLAVES,
     VENDORED_PYTHONFMU,
     BuildError,
@@ -175,14 +176,7 @@ def _patched_inner(soname: str) -> bytes:
 def _compile_shim(compiler: str, soname: str, token: str, work: Path, out: Path) -> None:
     command = [
         compiler,
-        "-std=c99",
-        "-O2",
-        "-fPIC",
-        "-shared",
-        "-fvisibility=hidden",
-        "-pthread",
-        "-Wall",
-        "-Wextra",
+        *SHIM_FLAGS,
         f"-I{FMI3_HEADERS}",
         f'-DSHIM_INNER_SONAME="{soname}"',
         f'-DSHIM_TOKEN="{instantiation_token(token)}"',
